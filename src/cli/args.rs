@@ -1,0 +1,113 @@
+//! Argument definitions (clap derive).
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand, ValueEnum};
+
+/// fueltwin: real-time fuel-rate estimation with a thermally sensitive powertrain model, and
+/// the tools to find why model and measurement disagree.
+#[derive(Debug, Parser)]
+#[command(name = "fueltwin", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The commands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run the estimator over CSV files as fast as it can and summarise.
+    Replay(ReplayArgs),
+    /// Make a synthetic trip: the model run forward as the "truth" vehicle.
+    Simulate(SimulateArgs),
+    /// The whole story on bundled data: no arguments, no files, no CAN hardware.
+    Demo,
+}
+
+/// How measured temperatures, gear and engine speed are used.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum ModeArg {
+    /// Fresh measurements replace the modelled state.
+    Observer,
+    /// The model keeps its own state and only compares.
+    Simulation,
+}
+
+/// `fueltwin replay`.
+#[derive(Debug, clap::Args)]
+pub struct ReplayArgs {
+    /// CSV files (canonical layout, or any layout with --inputs).
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Vehicle file or name (config/vehicles/NAME.toml).
+    #[arg(long)]
+    pub vehicle: Option<String>,
+    /// Column map for non-canonical CSV (config/inputs/NAME.toml, e.g. anl-d3).
+    #[arg(long)]
+    pub inputs: Option<String>,
+    /// Write the estimate stream as CSV.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write the summary as JSON.
+    #[arg(long)]
+    pub summary_json: Option<PathBuf>,
+    /// Observer (default) or simulation mode.
+    #[arg(long, value_enum, default_value = "observer")]
+    pub mode: ModeArg,
+    /// Start temperature of all thermal nodes where nothing is measured (°C).
+    #[arg(long)]
+    pub start_c: Option<f64>,
+    /// Ambient temperature where none is measured (°C).
+    #[arg(long, default_value_t = 20.0)]
+    pub ambient_c: f64,
+    /// Switch every effect off (the paper's baseline), whatever the vehicle file says.
+    #[arg(long)]
+    pub baseline: bool,
+}
+
+/// `fueltwin simulate`.
+#[derive(Debug, clap::Args)]
+pub struct SimulateArgs {
+    /// Drive cycle (udds, us06, hwfet, sc03) or speed-trace CSV; repeat to concatenate.
+    #[arg(long = "cycle", required = true)]
+    pub cycles: Vec<String>,
+    /// Ambient temperature (°C).
+    #[arg(long, default_value_t = 22.0)]
+    pub ambient_c: f64,
+    /// Start temperature of engine and transmission (°C); absent is a hot start.
+    #[arg(long)]
+    pub start_c: Option<f64>,
+    /// Height of rolling hills, valley to crest (m), 2 km long.
+    #[arg(long, default_value_t = 0.0)]
+    pub hills: f64,
+    /// Elevation of the route (m).
+    #[arg(long, default_value_t = 0.0)]
+    pub elevation_m: f64,
+    /// A/C on for the whole trip.
+    #[arg(long)]
+    pub ac: bool,
+    /// A/C compressor load at 25 °C (kW); default from the vehicle file.
+    #[arg(long)]
+    pub ac_kw: Option<f64>,
+    /// Head wind (km/h); negative for tail wind.
+    #[arg(long, default_value_t = 0.0)]
+    pub wind_kph: f64,
+    /// Payload above the test mass (kg).
+    #[arg(long, default_value_t = 0.0)]
+    pub payload_kg: f64,
+    /// Flow-meter noise, standard deviation (g/s).
+    #[arg(long, default_value_t = 0.02)]
+    pub noise_gps: f64,
+    /// An auxiliary load outside the effect library, switching at random (kW).
+    #[arg(long, default_value_t = 0.0)]
+    pub disturbance_kw: f64,
+    /// Seed of noise and disturbance.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Vehicle the truth is made from (file or name); default the Fusion.
+    #[arg(long, alias = "vehicle")]
+    pub truth_vehicle: Option<String>,
+    /// Output file (.csv).
+    #[arg(long)]
+    pub out: PathBuf,
+}

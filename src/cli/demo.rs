@@ -1,0 +1,106 @@
+//! `fueltwin demo`: simulates a trip with a hidden effect, replays it with the effect off and
+//! then on, and shows the gap before and after. Everything runs in memory from data built into
+//! the binary.
+
+use crate::cli::resolve;
+use crate::model::Effect;
+use crate::replay::{replay_trace, ReplayOptions, Summary};
+use crate::signals::{Channel, Trace};
+use crate::sim::{simulate, Cycle, Scenario, SimRecord};
+
+/// Turns simulated records into a trace, as if read back from the CSV a logger wrote.
+pub fn trace_of(records: &[SimRecord], origin: &str) -> Trace {
+    let mut t = Trace::new(origin);
+    for r in records {
+        t.rows += 1;
+        for (ch, v) in [
+            (Channel::Speed, r.speed_kph),
+            (Channel::EngineRpm, r.engine_rpm),
+            (Channel::Pedal, r.pedal_pct),
+            (Channel::Gear, r.gear as f64),
+            (Channel::EngineTorque, r.engine_torque_nm),
+            (Channel::Coolant, r.coolant_c),
+            (Channel::Oil, r.oil_c),
+            (Channel::TransOil, r.trans_oil_c),
+            (Channel::Catalyst, r.catalyst_c),
+            (Channel::Ambient, r.ambient_c),
+            (Channel::Baro, r.baro_kpa),
+            (Channel::Elevation, r.elevation_m),
+            (Channel::Grade, r.grade_pct),
+            (Channel::AcOn, f64::from(u8::from(r.ac_on))),
+            (Channel::FuelRate, r.fuel_rate_gps),
+        ] {
+            t.push(ch, r.time_s, v);
+        }
+    }
+    t
+}
+
+/// Runs the demo.
+pub fn run() -> anyhow::Result<()> {
+    let vehicle = resolve::vehicle(None)?;
+    let cycle = Cycle::concat(&[
+        Cycle::named("udds").map_err(anyhow::Error::msg)?,
+        Cycle::named("hwfet").map_err(anyhow::Error::msg)?,
+    ]);
+    let mut sc = Scenario::new(cycle);
+    sc.hills_m = 20.0;
+    sc.seed = 7;
+    let hidden = Effect::Grade;
+    println!("fueltwin demo: a trip with a hidden effect, replayed without it and with it\n");
+    println!(
+        "truth:   {} on {}, {:.0} °C, hot start, rolling hills {:.0} m high every {:.0} km (grade up to {:.1} %),\n         flow-meter noise {:.3} g/s (seed {})",
+        vehicle.name,
+        sc.cycle.name,
+        sc.ambient_c,
+        sc.hills_m,
+        sc.hill_wavelength_m / 1000.0,
+        100.0 * std::f64::consts::PI * sc.hills_m / sc.hill_wavelength_m,
+        sc.noise_gps,
+        sc.seed
+    );
+    let r = simulate(&vehicle, &sc);
+    println!(
+        "         {:.2} km, {:.0} g of fuel, {:.2} mpg\n",
+        r.distance_m / 1000.0,
+        r.fuel_true_g,
+        r.mpg(&vehicle)
+    );
+    let trace = trace_of(&r.records, "demo trip");
+    let opts = ReplayOptions::default();
+
+    let mut without = vehicle.clone();
+    without.effects.set_enabled(hidden, false);
+    let mut with = vehicle.clone();
+    with.effects.set_enabled(hidden, true);
+    let mut grade_g = 0.0;
+    let s_off = replay_trace(&trace, &without, &opts, |_| {});
+    let s_on = replay_trace(&trace, &with, &opts, |rec| {
+        grade_g += rec.estimate.effect_fuel_gps[hidden.index()] * 0.1
+    });
+    let line = |label: &str, s: &Summary| {
+        println!(
+            "{label:<28} predicted {:>7.1} g vs measured {:>7.1} g   fuel error {:>+6.2} %   rate RMSE {:.4} g/s",
+            s.fuel_predicted_g,
+            s.fuel_measured_g,
+            s.fuel_error_pct.unwrap_or(f64::NAN),
+            s.rate_rmse_gps.unwrap_or(f64::NAN)
+        );
+    };
+    line(&format!("replay, `{hidden}` off:"), &s_off);
+    line(&format!("replay, `{hidden}` on:"), &s_on);
+    let (a, b) = (
+        s_off.rate_rmse_gps.unwrap_or(0.0),
+        s_on.rate_rmse_gps.unwrap_or(0.0),
+    );
+    println!(
+        "\nthe gap: rate RMSE {a:.4} -> {b:.4} g/s ({:.0} % smaller; the flow-meter noise floor is {:.3} g/s);",
+        100.0 * (1.0 - b / a.max(1e-12)),
+        sc.noise_gps
+    );
+    println!(
+        "         `{hidden}` accounts for {grade_g:+.1} g over the trip in the model's attribution (climbs cost, descents refund)."
+    );
+    println!("\nnext: `fueltwin simulate --cycle udds --hills 20 --out trip.csv`, then `fueltwin replay trip.csv`.");
+    Ok(())
+}

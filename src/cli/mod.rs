@@ -1,0 +1,19 @@
+//! The command line: argument definitions and one file per command. `main.rs` only calls
+//! [`run`].
+
+pub mod args;
+pub mod demo;
+pub mod replay;
+pub mod resolve;
+pub mod simulate;
+
+pub use args::{Cli, Command};
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Replay(a) => replay::run(&a),
+        Command::Simulate(a) => simulate::run(&a),
+        Command::Demo => demo::run(),
+    }
+}

@@ -1,0 +1,81 @@
+//! `fueltwin replay`: the estimator over files, a summary on the terminal, the stream and the
+//! summary JSON on request.
+
+use std::io::BufWriter;
+
+use anyhow::Context;
+
+use crate::cli::args::{ModeArg, ReplayArgs};
+use crate::cli::resolve;
+use crate::estimator::{EstimatorConfig, Mode};
+use crate::model::thermal::ThermalState;
+use crate::replay::{load_trace, replay_trace, ReplayOptions, Summary};
+use crate::stream::CsvStream;
+
+/// Runs `replay`.
+pub fn run(a: &ReplayArgs) -> anyhow::Result<()> {
+    let mut vehicle = resolve::vehicle(a.vehicle.as_deref())?;
+    if a.baseline {
+        vehicle.effects.all_off();
+    }
+    let map = resolve::column_map(a.inputs.as_deref())?;
+    let opts = ReplayOptions {
+        config: EstimatorConfig {
+            mode: if a.mode == ModeArg::Simulation {
+                Mode::Simulation
+            } else {
+                Mode::Observer
+            },
+            default_ambient_c: a.ambient_c,
+            start: a.start_c.map(ThermalState::uniform),
+        },
+        ..Default::default()
+    };
+    let mut stream = match &a.out {
+        Some(p) => {
+            let f = std::fs::File::create(p)
+                .with_context(|| format!("cannot create {}", p.display()))?;
+            Some(CsvStream::new(BufWriter::new(f))?)
+        }
+        None => None,
+    };
+    let mut total = Summary::default();
+    let mut io_err = None;
+    for file in &a.files {
+        let trace = load_trace(file, &map, &vehicle)?;
+        for w in &trace.warnings {
+            eprintln!("warning: {w}");
+        }
+        if trace.warning_count > trace.warnings.len() {
+            eprintln!(
+                "warning: {}: {} more problems not shown",
+                file.display(),
+                trace.warning_count - trace.warnings.len()
+            );
+        }
+        let s = replay_trace(&trace, &vehicle, &opts, |r| {
+            if let Some(out) = stream.as_mut() {
+                if let Err(e) = out.write(r) {
+                    io_err.get_or_insert(e);
+                }
+            }
+        });
+        if let Some(e) = io_err.take() {
+            return Err(e).context("cannot write the estimate stream");
+        }
+        println!("{}", s.human());
+        total.merge(&s);
+    }
+    if a.files.len() > 1 {
+        total.file = format!("all {} files", a.files.len());
+        println!("{}", total.human());
+    }
+    if let Some(out) = stream {
+        out.finish().context("cannot flush the estimate stream")?;
+    }
+    if let Some(p) = &a.summary_json {
+        std::fs::write(p, serde_json::to_string_pretty(&total)? + "\n")
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    Ok(())
+}

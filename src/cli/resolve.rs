@@ -1,0 +1,74 @@
+//! Finds vehicle files and column maps by name or path, with the shipped ones built into the
+//! binary so that `fueltwin` works from any directory.
+
+use std::path::{Path, PathBuf};
+
+use crate::model::Vehicle;
+use crate::signals::ColumnMap;
+
+/// The default vehicle.
+pub const DEFAULT_VEHICLE: &str = "ford-fusion-2011";
+
+const BUILTIN_VEHICLES: [(&str, &str); 2] = [
+    (
+        "ford-fusion-2011",
+        include_str!("../../config/vehicles/ford-fusion-2011.toml"),
+    ),
+    (
+        "toyota-camry-2018",
+        include_str!("../../config/vehicles/toyota-camry-2018.toml"),
+    ),
+];
+
+/// A vehicle by path (`my-car.toml`), by name under `config/vehicles/`, or one of the shipped
+/// vehicles built into the binary.
+pub fn vehicle(spec: Option<&str>) -> anyhow::Result<Vehicle> {
+    let spec = spec.unwrap_or(DEFAULT_VEHICLE);
+    let path = Path::new(spec);
+    if path.extension().is_some() || path.components().count() > 1 {
+        return Ok(Vehicle::load(path)?);
+    }
+    let local = PathBuf::from(format!("config/vehicles/{spec}.toml"));
+    if local.exists() {
+        return Ok(Vehicle::load(&local)?);
+    }
+    if let Some((name, text)) = BUILTIN_VEHICLES.iter().find(|(n, _)| *n == spec) {
+        return Ok(Vehicle::from_toml(
+            text,
+            &format!("(built-in) {name}.toml"),
+        )?);
+    }
+    anyhow::bail!(
+        "no vehicle `{spec}`: give the path of a vehicle file, or one of {}",
+        BUILTIN_VEHICLES.map(|(n, _)| n).join(", ")
+    )
+}
+
+const BUILTIN_MAPS: [(&str, &str); 1] =
+    [("anl-d3", include_str!("../../config/inputs/anl-d3.toml"))];
+
+/// A column map by path, by name under `config/inputs/`, or built in; `None` is the canonical
+/// CSV.
+pub fn column_map(spec: Option<&str>) -> anyhow::Result<ColumnMap> {
+    let Some(spec) = spec else {
+        return Ok(ColumnMap::canonical());
+    };
+    let path = Path::new(spec);
+    if path.extension().is_some() || path.components().count() > 1 {
+        return Ok(ColumnMap::load(path)?);
+    }
+    let local = PathBuf::from(format!("config/inputs/{spec}.toml"));
+    if local.exists() {
+        return Ok(ColumnMap::load(&local)?);
+    }
+    if let Some((name, text)) = BUILTIN_MAPS.iter().find(|(n, _)| *n == spec) {
+        return Ok(ColumnMap::from_toml(
+            text,
+            &format!("(built-in) {name}.toml"),
+        )?);
+    }
+    anyhow::bail!(
+        "no column map `{spec}`: give the path of a TOML column map, or one of {}",
+        BUILTIN_MAPS.map(|(n, _)| n).join(", ")
+    )
+}

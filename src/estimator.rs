@@ -1,0 +1,536 @@
+//! One 100 ms step of the estimator: inputs → model → estimate.
+//!
+//! `Estimator` is a plain state machine with no clock, no I/O and no allocation per step, so the
+//! daemon, replay, diagnose and calibrate all drive the same core, and a log replayed offline
+//! gives bit for bit the estimates the daemon produced live. Time is whatever the caller's `dt`
+//! says.
+
+use crate::model::accessories::{ac_compressor_w, ac_engaged};
+use crate::model::ambient::{density_from_signals, STANDARD_DENSITY_KG_M3};
+use crate::model::driveline::{
+    locked_up, shift, trans_cold_fraction, turbine_speed_rad_s, ShiftState, RAD_S_PER_RPM,
+};
+use crate::model::engine::{
+    cold_fraction, enrichment, idle_speed_rad_s, max_power_w, viscosity_factor,
+};
+use crate::model::powertrain::{chain, ChainContext, ChainInputs, ChainOut};
+use crate::model::road_load::{road_load, RoadConditions, RoadLoad, G_MPS2};
+use crate::model::thermal::{self, HeatRejected, HeatSources, ThermalState};
+use crate::model::{Effect, Vehicle, EFFECT_COUNT};
+
+/// Litres per US gallon.
+pub const LITRES_PER_GALLON: f64 = 3.785_411_784;
+/// Metres per mile.
+pub const METRES_PER_MILE: f64 = 1_609.344;
+
+/// The signals of one step. Only speed is required; every `None` the model supplies.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Inputs {
+    /// Vehicle speed at the end of the step (m/s).
+    pub speed_mps: f64,
+    /// Engine speed (rpm).
+    pub engine_rpm: Option<f64>,
+    /// Accelerator pedal (%).
+    pub pedal_pct: Option<f64>,
+    /// Gear engaged, 0 neutral/park.
+    pub gear: Option<u8>,
+    /// ECU engine torque (N·m); reported, not used in the fuel calculation.
+    pub engine_torque_nm: Option<f64>,
+    pub coolant_c: Option<f64>,
+    pub oil_c: Option<f64>,
+    pub trans_oil_c: Option<f64>,
+    pub catalyst_c: Option<f64>,
+    pub ambient_c: Option<f64>,
+    /// Barometric pressure (Pa).
+    pub baro_pa: Option<f64>,
+    /// Elevation above sea level (m).
+    pub elevation_m: Option<f64>,
+    /// Road grade, rise over run (-).
+    pub grade: Option<f64>,
+    /// A/C compressor clutch engaged.
+    pub ac_on: Option<bool>,
+    /// Measured fuel mass rate (g/s).
+    pub fuel_gps: Option<f64>,
+}
+
+/// How measured temperatures, gear and engine speed are used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Mode {
+    /// Fresh measurements replace the modelled state (the default for a data logger).
+    #[default]
+    Observer,
+    /// The model runs on its own states and only compares against measurements (the paper's
+    /// validation mode, and the forward simulation).
+    Simulation,
+}
+
+/// Settings of one estimator run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimatorConfig {
+    pub mode: Mode,
+    /// Ambient temperature used while none is measured (°C).
+    pub default_ambient_c: f64,
+    /// Start state of the thermal nodes, overriding the vehicle's start temperatures (a warm
+    /// restart after soak, or a known hot start).
+    pub start: Option<ThermalState>,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        EstimatorConfig {
+            mode: Mode::Observer,
+            default_ambient_c: 20.0,
+            start: None,
+        }
+    }
+}
+
+/// Power flows of one step (W), for the energy balance and for diagnosis.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PowerFlows {
+    pub road: RoadLoad,
+    /// Brake power the engine delivers (W); negative on overrun.
+    pub brake_w: f64,
+    pub gearbox_loss_w: f64,
+    pub converter_loss_w: f64,
+    pub accessories_w: f64,
+    pub friction_w: f64,
+    pub indicated_w: f64,
+    pub service_brake_w: f64,
+    pub fuel_w: f64,
+    pub rejected: HeatRejected,
+}
+
+/// What one step yields.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// Time since the first step (s).
+    pub elapsed_s: f64,
+    /// Vehicle speed (m/s).
+    pub speed_mps: f64,
+    /// Predicted fuel rate (g/s).
+    pub fuel_predicted_gps: f64,
+    /// Measured fuel rate (g/s).
+    pub fuel_measured_gps: Option<f64>,
+    /// Measured − predicted (g/s).
+    pub residual_gps: Option<f64>,
+    /// Cumulative predicted fuel (g).
+    pub fuel_predicted_g: f64,
+    /// Cumulative measured fuel (g), over the steps that had a measurement.
+    pub fuel_measured_g: f64,
+    /// Cumulative predicted fuel over the steps that had a measurement (g).
+    pub fuel_predicted_matched_g: f64,
+    /// Distance (m).
+    pub distance_m: f64,
+    /// Trip fuel economy from predicted and measured fuel (mpg, US).
+    pub mpg_predicted: Option<f64>,
+    pub mpg_measured: Option<f64>,
+    /// Modelled node temperatures (°C), before this step's measurement override.
+    pub modelled: ThermalState,
+    /// Measured temperatures, where given: coolant, oil, transmission oil, catalyst (°C).
+    pub measured_coolant_c: Option<f64>,
+    pub measured_oil_c: Option<f64>,
+    pub measured_trans_oil_c: Option<f64>,
+    pub measured_catalyst_c: Option<f64>,
+    /// Modelled gear and measured gear.
+    pub gear_modelled: u8,
+    pub gear_measured: Option<u8>,
+    /// Modelled and measured engine speed (rpm).
+    pub engine_rpm_modelled: f64,
+    pub engine_rpm_measured: Option<f64>,
+    /// Lock-up clutch closed.
+    pub locked_up: bool,
+    /// Accelerator position the model implies, brake power over full-load power (%).
+    pub load_pct: f64,
+    /// Fuel each effect adds now (g/s), indexed by [`Effect::index`]; zero for effects off.
+    pub effect_fuel_gps: [f64; EFFECT_COUNT],
+    /// Predicted fuel rate with the unmeasured wind band added as head wind and as tail wind
+    /// (g/s): (tail, head).
+    pub wind_band_gps: (f64, f64),
+    /// Ambient temperature used (°C) and air density used (kg/m³).
+    pub ambient_c: f64,
+    pub air_density_kg_m3: f64,
+    /// Grade used (-).
+    pub grade: f64,
+    /// A/C compressor load applied (W).
+    pub ac_w: f64,
+    pub power: PowerFlows,
+}
+
+/// The estimator: parameters plus the state carried between steps.
+#[derive(Debug, Clone)]
+pub struct Estimator {
+    vehicle: Vehicle,
+    config: EstimatorConfig,
+    started: bool,
+    prev_speed_mps: f64,
+    shift: ShiftState,
+    shift_hot: ShiftState,
+    thermal: ThermalState,
+    elapsed_s: f64,
+    distance_m: f64,
+    grade_filtered: f64,
+    prev_elevation_m: Option<f64>,
+    fuel_predicted_g: f64,
+    fuel_measured_g: f64,
+    fuel_predicted_matched_g: f64,
+    distance_matched_m: f64,
+}
+
+impl Estimator {
+    /// A new estimator for `vehicle`; the vehicle is copied so the caller may change its own.
+    pub fn new(vehicle: &Vehicle, config: EstimatorConfig) -> Self {
+        Estimator {
+            vehicle: vehicle.clone(),
+            config,
+            started: false,
+            prev_speed_mps: 0.0,
+            shift: ShiftState::default(),
+            shift_hot: ShiftState::default(),
+            thermal: ThermalState::uniform(config.default_ambient_c),
+            elapsed_s: 0.0,
+            distance_m: 0.0,
+            grade_filtered: 0.0,
+            prev_elevation_m: None,
+            fuel_predicted_g: 0.0,
+            fuel_measured_g: 0.0,
+            fuel_predicted_matched_g: 0.0,
+            distance_matched_m: 0.0,
+        }
+    }
+
+    /// The vehicle this estimator runs.
+    pub fn vehicle(&self) -> &Vehicle {
+        &self.vehicle
+    }
+
+    /// What the next step would give, without advancing (the forward driver uses it to stay
+    /// within the engine's full-load power).
+    pub fn peek(&self, x: &Inputs, dt: f64) -> Estimate {
+        self.clone().step(x, dt)
+    }
+
+    /// The thermal state now (for persisting and warm restarts).
+    pub fn thermal_state(&self) -> ThermalState {
+        self.thermal
+    }
+
+    fn start(&mut self, x: &Inputs, ambient_c: f64) {
+        let fx = &self.vehicle.effects;
+        let engine_start = fx.engine_thermal.start_c.unwrap_or(ambient_c);
+        let trans_start = fx.transmission_thermal.start_c.unwrap_or(ambient_c);
+        let mut s = self.config.start.unwrap_or(ThermalState {
+            coolant_c: engine_start,
+            oil_c: engine_start,
+            catalyst_c: engine_start,
+            trans_oil_c: trans_start,
+        });
+        if let Some(t) = x.coolant_c {
+            s.coolant_c = t;
+        }
+        if let Some(t) = x.oil_c {
+            s.oil_c = t;
+        }
+        if let Some(t) = x.catalyst_c {
+            s.catalyst_c = t;
+        }
+        if let Some(t) = x.trans_oil_c {
+            s.trans_oil_c = t;
+        }
+        self.thermal = s;
+        self.prev_speed_mps = x.speed_mps.max(0.0);
+        self.prev_elevation_m = x.elevation_m;
+        self.started = true;
+    }
+
+    /// Advances by `dt` seconds with the inputs of this step.
+    pub fn step(&mut self, x: &Inputs, dt: f64) -> Estimate {
+        let ambient_c = x.ambient_c.unwrap_or(self.config.default_ambient_c);
+        if !self.started {
+            self.start(x, ambient_c);
+        }
+        let v = &self.vehicle;
+        let fx = &v.effects;
+        let dt = if dt.is_finite() && dt > 0.0 { dt } else { 0.1 };
+        let v1 = if x.speed_mps.is_finite() {
+            x.speed_mps.max(0.0)
+        } else {
+            self.prev_speed_mps
+        };
+        let v0 = self.prev_speed_mps;
+        let mean_v = 0.5 * (v0 + v1);
+        let ds = mean_v * dt;
+
+        // Measured states (observer mode) replace the modelled ones before the step.
+        let modelled = self.thermal;
+        let observer = self.config.mode == Mode::Observer;
+        if observer {
+            if let Some(t) = x.coolant_c {
+                self.thermal.coolant_c = t;
+            }
+            if let Some(t) = x.oil_c {
+                self.thermal.oil_c = t;
+            }
+            if let Some(t) = x.catalyst_c {
+                self.thermal.catalyst_c = t;
+            }
+            if let Some(t) = x.trans_oil_c {
+                self.thermal.trans_oil_c = t;
+            }
+        }
+        let th = self.thermal;
+
+        // Grade: the signal if given, else elevation over distance, smoothed over distance.
+        let raw_grade = match (x.grade, x.elevation_m, self.prev_elevation_m) {
+            (Some(g), _, _) => Some(g),
+            (None, Some(h), Some(h0)) if ds > 0.01 => Some((h - h0) / ds),
+            _ => None,
+        };
+        if x.elevation_m.is_some() {
+            self.prev_elevation_m = x.elevation_m;
+        }
+        if let Some(g) = raw_grade {
+            if x.grade.is_some() || fx.grade.smoothing_m <= 0.0 {
+                self.grade_filtered = g;
+            } else {
+                let a = ds / (ds + fx.grade.smoothing_m);
+                self.grade_filtered += a * (g.clamp(-0.3, 0.3) - self.grade_filtered);
+            }
+        }
+        let measured_grade = self.grade_filtered;
+
+        // Effects on the road load.
+        let mass_nominal = v.body.mass_kg;
+        let mass = if fx.vehicle_mass.enabled {
+            mass_nominal + fx.vehicle_mass.payload_kg
+        } else {
+            mass_nominal
+        };
+        let grade = if fx.grade.enabled {
+            measured_grade * fx.grade.scale
+        } else {
+            0.0
+        };
+        let rho_signal = density_from_signals(
+            ambient_c,
+            x.baro_pa.map(|p| p / 1000.0),
+            x.elevation_m,
+            fx.air_density.elevation_m,
+        );
+        let rho = if fx.air_density.enabled {
+            rho_signal
+        } else {
+            STANDARD_DENSITY_KG_M3
+        };
+        let wind = if fx.wind.enabled {
+            fx.wind.headwind_kph / 3.6
+        } else {
+            0.0
+        };
+        let cond = RoadConditions {
+            mass_kg: mass,
+            grade,
+            density_kg_m3: rho,
+            headwind_mps: wind,
+            g_mps2: G_MPS2,
+        };
+        let road = road_load(&v.body, &cond, v0, v1, dt);
+        let wheel_w = road.total_w();
+
+        // Thermal effects.
+        let hot_visc = 1.0;
+        let (visc, enrich, eng_cold) = if fx.engine_thermal.enabled {
+            let c = cold_fraction(&v.engine, th.coolant_c);
+            (
+                viscosity_factor(&v.engine, th.oil_c),
+                enrichment(&v.engine, th.coolant_c, th.catalyst_c),
+                c,
+            )
+        } else {
+            (hot_visc, 1.0, 0.0)
+        };
+        let idle = idle_speed_rad_s(&v.engine, eng_cold);
+        let idle_hot = idle_speed_rad_s(&v.engine, 0.0);
+        let trans_c = if fx.transmission_thermal.enabled {
+            th.trans_oil_c
+        } else {
+            v.thermal.trans_hot_c
+        };
+        let trans_cold = trans_cold_fraction(v, trans_c);
+
+        // Accessories.
+        let ac_w = if fx.air_conditioning.enabled
+            && ac_engaged(&fx.air_conditioning, x.ac_on, ambient_c)
+        {
+            ac_compressor_w(&fx.air_conditioning, ambient_c)
+        } else {
+            0.0
+        };
+        let acc_w = v.accessories.alternator_w + ac_w;
+
+        // Shift schedule (modelled), and the hot-oil schedule for the transmission attribution.
+        let load = (wheel_w / (v.engine.max_power_kw * 1000.0)).clamp(0.0, 1.0);
+        self.shift = shift(v, self.shift, v1, load, trans_cold, dt);
+        self.shift_hot = shift(v, self.shift_hot, v1, load, 0.0, dt);
+        let gear_model = self.shift.gear;
+        let gear_used = match (observer, x.gear) {
+            (true, Some(g)) if (g as usize) <= v.gears() => g,
+            _ => gear_model,
+        };
+        let ctx_for = |gear: u8, cold: f64| {
+            let wt = turbine_speed_rad_s(v, mean_v, gear);
+            ChainContext {
+                gear,
+                locked: gear > 0 && locked_up(v, gear, mean_v, cold),
+                turbine_speed_rad_s: wt,
+                pedal_closed: x.pedal_pct.map_or(true, |p| p < 0.5),
+                engine_speed_override_rad_s: if observer {
+                    x.engine_rpm.map(|r| r.max(0.0) * RAD_S_PER_RPM)
+                } else {
+                    None
+                },
+            }
+        };
+        let ctx = ctx_for(gear_used, trans_cold);
+        let base = ChainInputs {
+            wheel_w,
+            accessories_w: acc_w,
+            trans_oil_c: trans_c,
+            visc_factor: visc,
+            enrich,
+            idle_rad_s: idle,
+        };
+        let out = chain(v, &ctx, &base);
+        let lhv = v.fuel.lhv_j_per_kg;
+        let gps = |o: &ChainOut| o.engine.fuel_w / lhv * 1000.0;
+        let fuel_gps = gps(&out);
+
+        // Attribution: the fuel each active effect adds, by leaving it out of the same step.
+        let mut effect_fuel_gps = [0.0; EFFECT_COUNT];
+        let road_without = |c: RoadConditions| road_load(&v.body, &c, v0, v1, dt).total_w();
+        for e in Effect::ALL {
+            if !fx.enabled(e) {
+                continue;
+            }
+            let mut xi = base;
+            let mut ci = ctx;
+            match e {
+                Effect::Grade => xi.wheel_w = road_without(RoadConditions { grade: 0.0, ..cond }),
+                Effect::AirDensity => {
+                    xi.wheel_w = road_without(RoadConditions {
+                        density_kg_m3: STANDARD_DENSITY_KG_M3,
+                        ..cond
+                    })
+                }
+                Effect::Wind => {
+                    xi.wheel_w = road_without(RoadConditions {
+                        headwind_mps: 0.0,
+                        ..cond
+                    })
+                }
+                Effect::VehicleMass => {
+                    xi.wheel_w = road_without(RoadConditions {
+                        mass_kg: mass_nominal,
+                        ..cond
+                    })
+                }
+                Effect::AirConditioning => xi.accessories_w = v.accessories.alternator_w,
+                Effect::EngineThermal => {
+                    xi.visc_factor = hot_visc;
+                    xi.enrich = 1.0;
+                    xi.idle_rad_s = idle_hot;
+                }
+                Effect::TransmissionThermal => {
+                    xi.trans_oil_c = v.thermal.trans_hot_c;
+                    if !(observer && x.gear.is_some()) {
+                        ci = ctx_for(self.shift_hot.gear, 0.0);
+                    } else {
+                        ci.locked = ci.gear > 0 && locked_up(v, ci.gear, mean_v, 0.0);
+                    }
+                }
+            }
+            effect_fuel_gps[e.index()] = fuel_gps - gps(&chain(v, &ci, &xi));
+        }
+        let band = fx.wind.band_kph / 3.6;
+        let band_at = |w: f64| {
+            let xi = ChainInputs {
+                wheel_w: road_without(RoadConditions {
+                    headwind_mps: wind + w,
+                    ..cond
+                }),
+                ..base
+            };
+            gps(&chain(v, &ctx, &xi))
+        };
+        let wind_band_gps = (band_at(-band), band_at(band));
+
+        // Thermal nodes.
+        let heat = HeatSources {
+            waste_w: out.engine.fuel_w - out.engine.indicated_w,
+            friction_w: out.engine.friction_w,
+            fuel_kg_s: fuel_gps / 1000.0,
+            driveline_loss_w: out.gearbox_loss_w + out.converter.loss_w,
+        };
+        let (next, rejected) = thermal::step(&v.thermal, &th, &heat, ambient_c, mean_v, dt);
+        self.thermal = next;
+
+        // Totals.
+        self.elapsed_s += dt;
+        self.distance_m += ds;
+        self.prev_speed_mps = v1;
+        self.fuel_predicted_g += fuel_gps * dt;
+        let measured = x.fuel_gps.filter(|f| f.is_finite());
+        if let Some(m) = measured {
+            self.fuel_measured_g += m * dt;
+            self.fuel_predicted_matched_g += fuel_gps * dt;
+            self.distance_matched_m += ds;
+        }
+        let density_g_per_gal = v.fuel.density_kg_per_l * 1000.0 * LITRES_PER_GALLON;
+        let mpg = |dist_m: f64, g: f64| {
+            (g > 0.0 && dist_m > 0.0).then(|| dist_m / METRES_PER_MILE / (g / density_g_per_gal))
+        };
+        let pmax = max_power_w(&v.engine, out.engine_speed_rad_s).max(1.0);
+        Estimate {
+            elapsed_s: self.elapsed_s,
+            speed_mps: v1,
+            fuel_predicted_gps: fuel_gps,
+            fuel_measured_gps: measured,
+            residual_gps: measured.map(|m| m - fuel_gps),
+            fuel_predicted_g: self.fuel_predicted_g,
+            fuel_measured_g: self.fuel_measured_g,
+            fuel_predicted_matched_g: self.fuel_predicted_matched_g,
+            distance_m: self.distance_m,
+            mpg_predicted: mpg(self.distance_m, self.fuel_predicted_g),
+            mpg_measured: mpg(self.distance_matched_m, self.fuel_measured_g),
+            modelled,
+            measured_coolant_c: x.coolant_c,
+            measured_oil_c: x.oil_c,
+            measured_trans_oil_c: x.trans_oil_c,
+            measured_catalyst_c: x.catalyst_c,
+            gear_modelled: gear_model,
+            gear_measured: x.gear,
+            engine_rpm_modelled: out.converter.pump_speed_rad_s / RAD_S_PER_RPM,
+            engine_rpm_measured: x.engine_rpm,
+            locked_up: ctx.locked,
+            load_pct: (100.0 * out.brake_w / pmax).clamp(0.0, 100.0),
+            effect_fuel_gps,
+            wind_band_gps,
+            ambient_c,
+            air_density_kg_m3: rho,
+            grade,
+            ac_w,
+            power: PowerFlows {
+                road,
+                brake_w: out.brake_w,
+                gearbox_loss_w: out.gearbox_loss_w,
+                converter_loss_w: out.converter.loss_w,
+                accessories_w: acc_w,
+                friction_w: out.engine.friction_w,
+                indicated_w: out.engine.indicated_w,
+                service_brake_w: out.service_brake_w(),
+                fuel_w: out.engine.fuel_w,
+                rejected,
+            },
+        }
+    }
+}

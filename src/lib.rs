@@ -1,0 +1,13 @@
+//! fueltwin: a real-time, thermally sensitive fuel-rate estimator for road vehicles.
+//!
+//! The library does the work; `main.rs` only parses the command line. [`model`] is the physics,
+//! [`estimator`] the pure 100 ms step that every front end drives, [`signals`] turns files into
+//! estimator inputs, [`replay`] runs the estimator over files, [`sim`] makes synthetic trips.
+
+pub mod cli;
+pub mod estimator;
+pub mod model;
+pub mod replay;
+pub mod signals;
+pub mod sim;
+pub mod stream;

@@ -1,0 +1,137 @@
+//! Driveline: speeds through final drive and gearbox, the shift schedule and lock-up, and the
+//! gearbox plus transaxle mechanical efficiency.
+
+use crate::model::params::{GearboxEfficiency, ShiftSchedule, Vehicle};
+
+/// rad/s per rpm, 2π/60.
+pub const RAD_S_PER_RPM: f64 = std::f64::consts::PI / 30.0;
+
+/// Transmission input (turbine) speed in gear g (1-based), ω_t = v/r · i_fd · i_g (rad/s).
+pub fn turbine_speed_rad_s(vehicle: &Vehicle, speed_mps: f64, gear: u8) -> f64 {
+    let ratios = &vehicle.driveline.gear_ratios;
+    let i = (gear.max(1) as usize).min(ratios.len()) - 1;
+    speed_mps.max(0.0) / vehicle.body.wheel_radius_m
+        * vehicle.driveline.final_drive_ratio
+        * ratios[i]
+}
+
+/// Fraction of "cold" of the transmission oil, x = clamp((θ_hot − θ)/(θ_hot − θ_cold), 0, 1).
+pub fn trans_cold_fraction(vehicle: &Vehicle, trans_oil_c: f64) -> f64 {
+    let t = &vehicle.thermal;
+    ((t.trans_hot_c - trans_oil_c) / (t.trans_hot_c - t.trans_cold_c)).clamp(0.0, 1.0)
+}
+
+/// Gearbox + transaxle efficiency η = c0 + c_ω·ω_in + c_T·|T_in| + c_g·g + c_θ·θ_oil,
+/// clamped to [min, max] (-).
+pub fn gearbox_efficiency(
+    g: &GearboxEfficiency,
+    input_speed_rad_s: f64,
+    input_torque_nm: f64,
+    gear: u8,
+    oil_c: f64,
+) -> f64 {
+    (g.c0
+        + g.per_rad_s * input_speed_rad_s
+        + g.per_nm * input_torque_nm.abs()
+        + g.per_gear * gear as f64
+        + g.per_c * oil_c)
+        .clamp(g.min, g.max)
+}
+
+/// Power at the transmission input for a power P_out at the wheels (W), and the loss (W).
+/// Driving: P_in = P_out/η; overrun: P_in = P_out·η. The loss P_in − P_out is never negative.
+pub fn gearbox_input_power(p_out_w: f64, efficiency: f64) -> (f64, f64) {
+    let p_in = if p_out_w >= 0.0 {
+        p_out_w / efficiency
+    } else {
+        p_out_w * efficiency
+    };
+    (p_in, p_in - p_out_w)
+}
+
+/// The state the shift logic keeps between steps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShiftState {
+    /// Gear engaged, 1-based (1 at standstill).
+    pub gear: u8,
+    /// Time since the last shift (s).
+    pub since_shift_s: f64,
+}
+
+impl Default for ShiftState {
+    fn default() -> Self {
+        ShiftState {
+            gear: 1,
+            since_shift_s: 0.0,
+        }
+    }
+}
+
+/// Upshift and downshift thresholds at load fraction λ and cold fraction x (rpm):
+/// n_up = (n_up,light + λ·(n_up,full − n_up,light))·(1 + k_cold·x),
+/// n_dn = n_dn,light + λ·(n_dn,full − n_dn,light).
+pub fn shift_thresholds_rpm(s: &ShiftSchedule, load: f64, cold: f64) -> (f64, f64) {
+    let l = load.clamp(0.0, 1.0);
+    let up = (s.upshift_rpm_light + l * (s.upshift_rpm_full - s.upshift_rpm_light))
+        * (1.0 + s.cold_delay * cold);
+    let dn = s.downshift_rpm_light + l * (s.downshift_rpm_full - s.downshift_rpm_light);
+    (up, dn)
+}
+
+/// Advances the shift schedule by one step. Upshifts go one gear at a time after the dwell
+/// time; downshifts (kick-down) go straight to the highest gear that keeps the engine above
+/// the downshift speed. Below 2 km/h the box is in first.
+pub fn shift(
+    vehicle: &Vehicle,
+    state: ShiftState,
+    speed_mps: f64,
+    load: f64,
+    cold: f64,
+    dt: f64,
+) -> ShiftState {
+    let n = vehicle.gears() as u8;
+    let mut next = ShiftState {
+        gear: state.gear.clamp(1, n),
+        since_shift_s: state.since_shift_s + dt,
+    };
+    if speed_mps < 2.0 / 3.6 {
+        if next.gear != 1 {
+            next = ShiftState {
+                gear: 1,
+                since_shift_s: 0.0,
+            };
+        }
+        return next;
+    }
+    let (up, dn) = shift_thresholds_rpm(&vehicle.shift, load, cold);
+    let rpm = |g: u8| turbine_speed_rad_s(vehicle, speed_mps, g) / RAD_S_PER_RPM;
+    if rpm(next.gear) < dn && next.gear > 1 {
+        let mut g = next.gear - 1;
+        while g > 1 && rpm(g) < dn {
+            g -= 1;
+        }
+        return ShiftState {
+            gear: g,
+            since_shift_s: 0.0,
+        };
+    }
+    if next.since_shift_s >= vehicle.shift.min_dwell_s
+        && next.gear < n
+        && rpm(next.gear) > up
+        && rpm(next.gear + 1) > dn * 1.1
+    {
+        return ShiftState {
+            gear: next.gear + 1,
+            since_shift_s: 0.0,
+        };
+    }
+    next
+}
+
+/// Is the lock-up clutch closed? Gear at or above the lock-up gear and vehicle speed above the
+/// lock-up speed, raised by cold oil: v > v_lock·(1 + k_cold·x).
+pub fn locked_up(vehicle: &Vehicle, gear: u8, speed_mps: f64, cold: f64) -> bool {
+    let tc = &vehicle.torque_converter;
+    gear >= tc.lockup_min_gear
+        && speed_mps * 3.6 > tc.lockup_speed_kph * (1.0 + vehicle.shift.cold_delay * cold)
+}

@@ -1,0 +1,99 @@
+//! Spark-ignition engine: friction from oil viscosity, indicated efficiency, enrichment,
+//! fuel cut-off and idle.
+//!
+//! Fuel power is a Willans line in indicated power:
+//! P_fuel = P_ind / η_i · (1 + e_cat·x_cat + e_cold·x_cold), with P_ind = P_b + P_f.
+//! Friction power P_f = FMEP·V_d·ω/(4π) (four-stroke), where
+//! FMEP = s·[(f0 + f1·N + f2·N²)·(ν(θ_oil)/ν(θ_hot))^n + p_pump], N in 1000 rpm, and the
+//! Vogel law gives ν(θ)/ν(θ_hot) = exp(θ1·(1/(θ + θ2) − 1/(θ_hot + θ2))).
+//! With a closed pedal on overrun above the cut-off speed, P_ind = max(P_b + P_f, 0): the
+//! wheels turn the engine and no fuel flows. Otherwise the engine fires at least against its
+//! own friction, P_ind = P_f + max(P_b, 0), and any surplus overrun power goes to the brakes.
+
+use crate::model::params::Engine;
+
+/// Friction-viscosity factor (ν(θ)/ν(θ_hot))^n by the Vogel law (-); θ clamped to ≥ −40 °C.
+pub fn viscosity_factor(e: &Engine, oil_c: f64) -> f64 {
+    let t = oil_c.max(-40.0);
+    (e.viscosity_exponent
+        * e.vogel_theta1_c
+        * (1.0 / (t + e.vogel_theta2_c) - 1.0 / (e.hot_oil_c + e.vogel_theta2_c)))
+        .exp()
+}
+
+/// Friction (plus pumping) power at engine speed ω (rad/s) with viscosity factor φ (W).
+pub fn friction_power_w(e: &Engine, speed_rad_s: f64, visc_factor: f64) -> f64 {
+    let n_krpm = speed_rad_s * 30.0 / std::f64::consts::PI / 1000.0;
+    let fmep_bar = e.friction_scale
+        * ((e.fmep_f0_bar + e.fmep_f1_bar * n_krpm + e.fmep_f2_bar * n_krpm * n_krpm)
+            * visc_factor
+            + e.pumping_bar);
+    fmep_bar * 1.0e5 * e.displacement_l * 1.0e-3 * speed_rad_s / (4.0 * std::f64::consts::PI)
+}
+
+/// Enrichment multiplier 1 + e_cat·x_cat + e_cold·x_cold (-), with
+/// x_cat = clamp((θ_lo − θ_cat)/100 K, 0, 1) and
+/// x_cold = clamp((θ_end − θ_cool)/(θ_end − θ_full), 0, 1).
+pub fn enrichment(e: &Engine, coolant_c: f64, catalyst_c: f64) -> f64 {
+    1.0 + e.enrich_catalyst * ((e.catalyst_lightoff_c - catalyst_c) / 100.0).clamp(0.0, 1.0)
+        + e.enrich_cold * cold_fraction(e, coolant_c)
+}
+
+/// How cold the coolant is for enrichment and fast idle, 0 (warm) to 1 (fully cold).
+pub fn cold_fraction(e: &Engine, coolant_c: f64) -> f64 {
+    ((e.enrich_end_c - coolant_c) / (e.enrich_end_c - e.enrich_full_c)).clamp(0.0, 1.0)
+}
+
+/// Idle speed with fast idle on a cold engine, ω_idle = (n_idle + n_fast·x_cold)·2π/60 (rad/s).
+pub fn idle_speed_rad_s(e: &Engine, cold: f64) -> f64 {
+    (e.idle_rpm + e.fast_idle_rpm * cold) * std::f64::consts::PI / 30.0
+}
+
+/// Engine power flows of one step (W).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EngineOut {
+    /// Indicated power P_ind.
+    pub indicated_w: f64,
+    /// Friction power P_f.
+    pub friction_w: f64,
+    /// Overrun power the engine cannot absorb, to the service brakes.
+    pub brake_w: f64,
+    /// Fuel power P_fuel (chemical, at the lower heating value).
+    pub fuel_w: f64,
+}
+
+/// Engine on one step: brake power demand P_b (W) at speed ω (rad/s).
+pub fn engine(
+    e: &Engine,
+    brake_power_w: f64,
+    speed_rad_s: f64,
+    visc_factor: f64,
+    enrich: f64,
+    pedal_closed: bool,
+) -> EngineOut {
+    let friction_w = friction_power_w(e, speed_rad_s, visc_factor);
+    let cut = pedal_closed
+        && brake_power_w < 0.0
+        && speed_rad_s * 30.0 / std::f64::consts::PI >= e.fuel_cutoff_rpm;
+    let indicated_w = if cut {
+        (brake_power_w + friction_w).max(0.0)
+    } else {
+        friction_w + brake_power_w.max(0.0)
+    };
+    EngineOut {
+        indicated_w,
+        friction_w,
+        brake_w: indicated_w - friction_w - brake_power_w,
+        fuel_w: indicated_w / e.indicated_efficiency * enrich,
+    }
+}
+
+/// Maximum brake power at engine speed ω (W): a parabola through the rated point, capped by
+/// peak torque, P_max(n) = min(T_max·ω, P_rated·(n/n_rated)·(2 − n/n_rated)·c), a smooth
+/// full-load curve good enough for the driver's limit and the load fraction.
+pub fn max_power_w(e: &Engine, speed_rad_s: f64) -> f64 {
+    let n = speed_rad_s * 30.0 / std::f64::consts::PI;
+    let x = (n / e.max_power_rpm).clamp(0.0, 1.2);
+    let curve = e.max_power_kw * 1000.0 * x * (2.0 - x);
+    curve.min(e.max_torque_nm * speed_rad_s).max(0.0)
+}

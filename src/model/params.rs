@@ -1,0 +1,581 @@
+//! Vehicle parameters: everything the model needs to know about one vehicle, read from
+//! `config/vehicles/*.toml`.
+//!
+//! Parameters are kept apart from state (see [`crate::model::thermal::ThermalState`] and the
+//! estimator): a `Vehicle` never changes while a trip runs, so it can be shared, cloned for a
+//! finite-difference signature, or written back after a fit. Units are SI unless the field name
+//! says otherwise (`_kph`, `_c`, `_kw`, `_rpm`, `_bar`, `_pct`).
+//!
+//! Every file is parsed with unknown keys rejected, then [`Vehicle::validate`] checks physical
+//! ranges and names the offending key, so a typo or an impossible value never runs silently.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+use crate::model::effects::Effects;
+
+/// A broken vehicle file: what is wrong and where, phrased so the user knows what to fix.
+#[derive(Debug, thiserror::Error)]
+pub enum ParamError {
+    /// The file could not be read at all.
+    #[error("cannot read vehicle file {path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// TOML syntax or an unknown/missing key; `toml` names the key and line.
+    #[error("vehicle file {path}: {message}")]
+    Parse { path: String, message: String },
+    /// A value outside its physical range.
+    #[error("vehicle file {path}: `{key}` = {value}: {why}")]
+    Range {
+        path: String,
+        key: String,
+        value: String,
+        why: String,
+    },
+}
+
+/// One vehicle: body and road load, driveline, engine, accessories, thermal network, fuel and
+/// the switches of the on-road effects.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Vehicle {
+    /// Human-readable name, printed in summaries.
+    pub name: String,
+    pub body: Body,
+    pub driveline: Driveline,
+    pub torque_converter: TorqueConverter,
+    pub shift: ShiftSchedule,
+    pub gearbox: GearboxEfficiency,
+    pub engine: Engine,
+    pub accessories: Accessories,
+    pub thermal: Thermal,
+    pub fuel: Fuel,
+    pub effects: Effects,
+}
+
+/// Mass, aerodynamics, tyres.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Body {
+    /// Nominal test mass m (kg), the mass of the dynamometer tests; payload above it is the
+    /// `vehicle_mass` effect.
+    pub mass_kg: f64,
+    /// Aerodynamic drag coefficient Cd (-).
+    pub drag_coefficient: f64,
+    /// Frontal area A (m²).
+    pub frontal_area_m2: f64,
+    /// Rolling-resistance coefficient Crr (-).
+    pub rolling_resistance: f64,
+    /// Dynamic wheel radius r (m).
+    pub wheel_radius_m: f64,
+    /// Rotational inertia of all wheels together, I_w (kg·m²).
+    pub wheel_inertia_kg_m2: f64,
+    /// Optional coast-down (EPA target) coefficients; when present they replace the Crr and
+    /// Cd·A terms.
+    #[serde(default)]
+    pub coastdown: Option<Coastdown>,
+}
+
+/// Road load as F = A + B·v + C·v² from a coast-down test (EPA target coefficients, SI units).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Coastdown {
+    /// A (N).
+    pub a_n: f64,
+    /// B (N·s/m).
+    pub b_n_s_per_m: f64,
+    /// C (N·s²/m²), the aerodynamic part; scaled with ρ/ρ_ref.
+    pub c_n_s2_per_m2: f64,
+    /// Air density during the coast-down, ρ_ref (kg/m³).
+    pub reference_density_kg_m3: f64,
+}
+
+/// Final drive and gearbox ratios.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Driveline {
+    /// Final-drive ratio (-).
+    pub final_drive_ratio: f64,
+    /// Gear ratios, first gear first (-).
+    pub gear_ratios: Vec<f64>,
+}
+
+/// Torque converter: speed-ratio model with a capacity (K) factor, plus lock-up clutch.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TorqueConverter {
+    /// Capacity factor K = ω_pump/√T_pump ((rad/s)/√(N·m)).
+    pub k_factor: f64,
+    /// Torque ratio at stall, TR(SR = 0) (-).
+    pub stall_torque_ratio: f64,
+    /// Speed ratio at the coupling point, above which TR = 1 (-).
+    pub coupling_speed_ratio: f64,
+    /// Speed ratio turbine/pump when the vehicle drives the engine (overrun), unlocked (-).
+    pub overrun_speed_ratio: f64,
+    /// Lowest gear in which the lock-up clutch may close.
+    pub lockup_min_gear: u8,
+    /// Vehicle speed above which the lock-up clutch closes when the oil is warm (km/h).
+    pub lockup_speed_kph: f64,
+}
+
+/// Shift schedule: engine-speed thresholds that rise with load, delayed by cold oil.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ShiftSchedule {
+    /// Upshift when the engine would exceed this speed at light load (rpm).
+    pub upshift_rpm_light: f64,
+    /// Upshift engine speed at full load (rpm).
+    pub upshift_rpm_full: f64,
+    /// Downshift when the engine falls below this speed at light load (rpm).
+    pub downshift_rpm_light: f64,
+    /// Downshift engine speed at full load (rpm).
+    pub downshift_rpm_full: f64,
+    /// Minimum time between shifts (s).
+    pub min_dwell_s: f64,
+    /// Fractional rise of the upshift and lock-up thresholds with fully cold oil (-).
+    pub cold_delay: f64,
+}
+
+/// Gearbox plus transaxle mechanical efficiency, linear in input speed, torque, gear and oil
+/// temperature (the form of the paper's fit): η = c0 + c_ω·ω_in + c_T·T_in + c_g·gear + c_θ·θ_oil.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct GearboxEfficiency {
+    /// c0 (-).
+    pub c0: f64,
+    /// c_ω per rad/s of input speed.
+    pub per_rad_s: f64,
+    /// c_T per N·m of input torque.
+    pub per_nm: f64,
+    /// c_g per gear number.
+    pub per_gear: f64,
+    /// c_θ per °C of transmission oil temperature.
+    pub per_c: f64,
+    /// Physical lower clamp (-).
+    pub min: f64,
+    /// Physical upper clamp (-).
+    pub max: f64,
+}
+
+/// Spark-ignition engine: Willans-type fuel power with oil-viscosity-dependent friction.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Engine {
+    /// Swept volume V_d (L).
+    pub displacement_l: f64,
+    /// Rated power (kW).
+    pub max_power_kw: f64,
+    /// Speed of rated power (rpm).
+    pub max_power_rpm: f64,
+    /// Peak torque (N·m).
+    pub max_torque_nm: f64,
+    /// Speed of peak torque (rpm).
+    pub max_torque_rpm: f64,
+    /// Hot idle speed (rpm).
+    pub idle_rpm: f64,
+    /// Extra idle speed with a fully cold coolant (rpm).
+    pub fast_idle_rpm: f64,
+    /// Highest engine speed (rpm).
+    pub redline_rpm: f64,
+    /// Indicated efficiency η_i (-); 1/η_i is the Willans-line slope.
+    pub indicated_efficiency: f64,
+    /// Hot friction mean effective pressure, FMEP = f0 + f1·N + f2·N², N in 1000 rpm (bar).
+    pub fmep_f0_bar: f64,
+    pub fmep_f1_bar: f64,
+    pub fmep_f2_bar: f64,
+    /// Pumping mean effective pressure at part load (bar).
+    pub pumping_bar: f64,
+    /// Multiplier on all friction (calibration handle, 1 = as given) (-).
+    pub friction_scale: f64,
+    /// Vogel law of oil viscosity ν = ν_ref·exp(θ1/(T+θ2)), θ1 (°C).
+    pub vogel_theta1_c: f64,
+    /// Vogel θ2 (°C).
+    pub vogel_theta2_c: f64,
+    /// Exponent n in FMEP ∝ (ν/ν_hot)^n (-).
+    pub viscosity_exponent: f64,
+    /// Oil temperature of the hot, calibrated state (°C).
+    pub hot_oil_c: f64,
+    /// Coolant temperature of the hot state (°C).
+    pub hot_coolant_c: f64,
+    /// Engine speed above which a closed pedal cuts the fuel (rpm).
+    pub fuel_cutoff_rpm: f64,
+    /// Catalyst light-off temperature (°C).
+    pub catalyst_lightoff_c: f64,
+    /// Fractional extra fuel while the catalyst is cold (spark retard for catalyst heating) (-).
+    pub enrich_catalyst: f64,
+    /// Fractional extra fuel with a fully cold coolant (wall wetting, cold enrichment) (-).
+    pub enrich_cold: f64,
+    /// Coolant temperature at and above which cold enrichment ends (°C).
+    pub enrich_end_c: f64,
+    /// Coolant temperature at and below which cold enrichment is full (°C).
+    pub enrich_full_c: f64,
+}
+
+/// Accessory loads on the crankshaft (the A/C compressor is the `air_conditioning` effect).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Accessories {
+    /// Alternator mechanical load (W).
+    pub alternator_w: f64,
+}
+
+/// Parameters of the four lumped thermal nodes.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Thermal {
+    /// Lumped block + coolant capacitance C_e (J/K).
+    pub engine_capacitance_j_per_k: f64,
+    /// Share of the combustion waste heat (fuel − indicated) that goes to the block (-);
+    /// the rest leaves with the exhaust.
+    pub waste_heat_to_coolant: f64,
+    /// Block convection to ambient (W/K).
+    pub engine_ua_ambient_w_per_k: f64,
+    /// Radiator conductance fully open at standstill (fan) (W/K).
+    pub radiator_ua_w_per_k: f64,
+    /// Radiator conductance gain with vehicle speed (W/K per m/s).
+    pub radiator_ua_per_mps: f64,
+    /// Thermostat starts to open (°C).
+    pub thermostat_open_c: f64,
+    /// Thermostat fully open (°C).
+    pub thermostat_full_c: f64,
+    /// Engine oil capacitance (J/K).
+    pub oil_capacitance_j_per_k: f64,
+    /// Share of friction heat that goes into the oil (-); the rest into the block.
+    pub friction_heat_to_oil: f64,
+    /// Oil to block/coolant conductance (W/K).
+    pub oil_ua_coolant_w_per_k: f64,
+    /// Catalyst capacitance (J/K).
+    pub catalyst_capacitance_j_per_k: f64,
+    /// Heat-exchange effectiveness exhaust gas to catalyst (-).
+    pub catalyst_effectiveness: f64,
+    /// Catalyst loss to ambient (W/K).
+    pub catalyst_ua_ambient_w_per_k: f64,
+    /// Air–fuel mass ratio of the exhaust flow (-).
+    pub air_fuel_ratio: f64,
+    /// Exhaust specific heat (J/(kg·K)).
+    pub exhaust_cp_j_per_kg_k: f64,
+    /// Transmission oil capacitance (J/K).
+    pub trans_capacitance_j_per_k: f64,
+    /// Transmission oil cooler conductance to coolant (W/K).
+    pub trans_ua_coolant_w_per_k: f64,
+    /// Transmission case loss to ambient at standstill (W/K).
+    pub trans_ua_ambient_w_per_k: f64,
+    /// Gain of the case loss with vehicle speed (W/K per m/s).
+    pub trans_ua_per_mps: f64,
+    /// Transmission oil temperature of the hot, calibrated state (°C).
+    pub trans_hot_c: f64,
+    /// Catalyst temperature of the hot state (°C).
+    pub catalyst_hot_c: f64,
+    /// Transmission oil temperature at and below which the oil counts as fully cold (°C).
+    pub trans_cold_c: f64,
+}
+
+/// Fuel properties.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Fuel {
+    /// Density at 15 °C (kg/L).
+    pub density_kg_per_l: f64,
+    /// Volumetric thermal expansion coefficient (1/K); density falls as temperature rises.
+    pub expansion_per_k: f64,
+    /// Lower heating value (J/kg).
+    pub lhv_j_per_kg: f64,
+}
+
+impl Fuel {
+    /// Density at fuel temperature θ: ρ(θ) = ρ15 / (1 + β·(θ − 15)) (kg/L).
+    pub fn density_at(&self, temp_c: f64) -> f64 {
+        self.density_kg_per_l / (1.0 + self.expansion_per_k * (temp_c - 15.0))
+    }
+}
+
+impl Vehicle {
+    /// Reads and validates a vehicle file.
+    pub fn load(path: &Path) -> Result<Vehicle, ParamError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ParamError::Io {
+            path: p.clone(),
+            source,
+        })?;
+        Self::from_toml(&text, &p)
+    }
+
+    /// Parses and validates vehicle TOML; `origin` names the source in errors.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Vehicle, ParamError> {
+        let v: Vehicle = toml::from_str(text).map_err(|e| ParamError::Parse {
+            path: origin.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        v.validate(origin)?;
+        Ok(v)
+    }
+
+    /// Writes the vehicle as TOML (the form `diagnose` and `calibrate` write back).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a Vehicle always serialises")
+    }
+
+    /// Number of forward gears.
+    pub fn gears(&self) -> usize {
+        self.driveline.gear_ratios.len()
+    }
+
+    /// Checks every value against its physical range; the error names the key.
+    pub fn validate(&self, origin: &str) -> Result<(), ParamError> {
+        let err = |key: &str, value: f64, why: &str| ParamError::Range {
+            path: origin.to_string(),
+            key: key.to_string(),
+            value: format!("{value}"),
+            why: why.to_string(),
+        };
+        let positive = |key: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(err(key, v, "must be a finite number above zero"))
+            }
+        };
+        let non_negative = |key: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(err(key, v, "must be a finite number, zero or above"))
+            }
+        };
+        let fraction = |key: &str, v: f64| {
+            if v.is_finite() && (0.0..=1.0).contains(&v) {
+                Ok(())
+            } else {
+                Err(err(key, v, "must lie between 0 and 1"))
+            }
+        };
+        let finite = |key: &str, v: f64| {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(err(key, v, "must be a finite number"))
+            }
+        };
+        let b = &self.body;
+        positive("body.mass_kg", b.mass_kg)?;
+        positive("body.drag_coefficient", b.drag_coefficient)?;
+        positive("body.frontal_area_m2", b.frontal_area_m2)?;
+        non_negative("body.rolling_resistance", b.rolling_resistance)?;
+        positive("body.wheel_radius_m", b.wheel_radius_m)?;
+        non_negative("body.wheel_inertia_kg_m2", b.wheel_inertia_kg_m2)?;
+        if let Some(c) = &b.coastdown {
+            non_negative("body.coastdown.a_n", c.a_n)?;
+            finite("body.coastdown.b_n_s_per_m", c.b_n_s_per_m)?;
+            non_negative("body.coastdown.c_n_s2_per_m2", c.c_n_s2_per_m2)?;
+            positive(
+                "body.coastdown.reference_density_kg_m3",
+                c.reference_density_kg_m3,
+            )?;
+        }
+        let d = &self.driveline;
+        positive("driveline.final_drive_ratio", d.final_drive_ratio)?;
+        if d.gear_ratios.is_empty() || d.gear_ratios.len() > 12 {
+            return Err(err(
+                "driveline.gear_ratios",
+                d.gear_ratios.len() as f64,
+                "needs between 1 and 12 gears",
+            ));
+        }
+        for (i, &r) in d.gear_ratios.iter().enumerate() {
+            positive(&format!("driveline.gear_ratios[{i}]"), r)?;
+            if i > 0 && r >= d.gear_ratios[i - 1] {
+                return Err(err(
+                    &format!("driveline.gear_ratios[{i}]"),
+                    r,
+                    "gear ratios must fall from first gear to top gear",
+                ));
+            }
+        }
+        let t = &self.torque_converter;
+        positive("torque_converter.k_factor", t.k_factor)?;
+        if !(1.0..=4.0).contains(&t.stall_torque_ratio) {
+            return Err(err(
+                "torque_converter.stall_torque_ratio",
+                t.stall_torque_ratio,
+                "must lie between 1 and 4",
+            ));
+        }
+        if !(0.5..1.0).contains(&t.coupling_speed_ratio) {
+            return Err(err(
+                "torque_converter.coupling_speed_ratio",
+                t.coupling_speed_ratio,
+                "must lie in [0.5, 1)",
+            ));
+        }
+        if !(0.5..=1.0).contains(&t.overrun_speed_ratio) {
+            return Err(err(
+                "torque_converter.overrun_speed_ratio",
+                t.overrun_speed_ratio,
+                "must lie in [0.5, 1]",
+            ));
+        }
+        if t.lockup_min_gear == 0 || t.lockup_min_gear as usize > d.gear_ratios.len() {
+            return Err(err(
+                "torque_converter.lockup_min_gear",
+                t.lockup_min_gear as f64,
+                "must name one of the gears",
+            ));
+        }
+        non_negative("torque_converter.lockup_speed_kph", t.lockup_speed_kph)?;
+        let s = &self.shift;
+        positive("shift.upshift_rpm_light", s.upshift_rpm_light)?;
+        positive("shift.upshift_rpm_full", s.upshift_rpm_full)?;
+        positive("shift.downshift_rpm_light", s.downshift_rpm_light)?;
+        positive("shift.downshift_rpm_full", s.downshift_rpm_full)?;
+        if s.downshift_rpm_light >= s.upshift_rpm_light
+            || s.downshift_rpm_full >= s.upshift_rpm_full
+        {
+            return Err(err(
+                "shift.downshift_rpm_light",
+                s.downshift_rpm_light,
+                "downshift speeds must lie below upshift speeds",
+            ));
+        }
+        non_negative("shift.min_dwell_s", s.min_dwell_s)?;
+        non_negative("shift.cold_delay", s.cold_delay)?;
+        let g = &self.gearbox;
+        for (k, v) in [
+            ("gearbox.c0", g.c0),
+            ("gearbox.per_rad_s", g.per_rad_s),
+            ("gearbox.per_nm", g.per_nm),
+            ("gearbox.per_gear", g.per_gear),
+            ("gearbox.per_c", g.per_c),
+        ] {
+            finite(k, v)?;
+        }
+        fraction("gearbox.min", g.min)?;
+        fraction("gearbox.max", g.max)?;
+        if g.min <= 0.0 || g.min >= g.max {
+            return Err(err(
+                "gearbox.min",
+                g.min,
+                "must be above 0 and below gearbox.max",
+            ));
+        }
+        let e = &self.engine;
+        positive("engine.displacement_l", e.displacement_l)?;
+        positive("engine.max_power_kw", e.max_power_kw)?;
+        positive("engine.max_power_rpm", e.max_power_rpm)?;
+        positive("engine.max_torque_nm", e.max_torque_nm)?;
+        positive("engine.max_torque_rpm", e.max_torque_rpm)?;
+        positive("engine.idle_rpm", e.idle_rpm)?;
+        non_negative("engine.fast_idle_rpm", e.fast_idle_rpm)?;
+        if e.redline_rpm <= e.idle_rpm + e.fast_idle_rpm {
+            return Err(err(
+                "engine.redline_rpm",
+                e.redline_rpm,
+                "must lie above idle_rpm + fast_idle_rpm",
+            ));
+        }
+        fraction("engine.indicated_efficiency", e.indicated_efficiency)?;
+        positive("engine.indicated_efficiency", e.indicated_efficiency)?;
+        non_negative("engine.fmep_f0_bar", e.fmep_f0_bar)?;
+        non_negative("engine.fmep_f1_bar", e.fmep_f1_bar)?;
+        non_negative("engine.fmep_f2_bar", e.fmep_f2_bar)?;
+        non_negative("engine.pumping_bar", e.pumping_bar)?;
+        positive("engine.friction_scale", e.friction_scale)?;
+        positive("engine.vogel_theta1_c", e.vogel_theta1_c)?;
+        if !(e.vogel_theta2_c.is_finite() && e.vogel_theta2_c > 40.0) {
+            return Err(err(
+                "engine.vogel_theta2_c",
+                e.vogel_theta2_c,
+                "must be above 40 °C so the law stays finite down to -40 °C",
+            ));
+        }
+        fraction("engine.viscosity_exponent", e.viscosity_exponent)?;
+        finite("engine.hot_oil_c", e.hot_oil_c)?;
+        finite("engine.hot_coolant_c", e.hot_coolant_c)?;
+        non_negative("engine.fuel_cutoff_rpm", e.fuel_cutoff_rpm)?;
+        finite("engine.catalyst_lightoff_c", e.catalyst_lightoff_c)?;
+        fraction("engine.enrich_catalyst", e.enrich_catalyst)?;
+        fraction("engine.enrich_cold", e.enrich_cold)?;
+        if e.enrich_full_c >= e.enrich_end_c {
+            return Err(err(
+                "engine.enrich_full_c",
+                e.enrich_full_c,
+                "must lie below engine.enrich_end_c",
+            ));
+        }
+        non_negative("accessories.alternator_w", self.accessories.alternator_w)?;
+        let th = &self.thermal;
+        positive(
+            "thermal.engine_capacitance_j_per_k",
+            th.engine_capacitance_j_per_k,
+        )?;
+        fraction("thermal.waste_heat_to_coolant", th.waste_heat_to_coolant)?;
+        non_negative(
+            "thermal.engine_ua_ambient_w_per_k",
+            th.engine_ua_ambient_w_per_k,
+        )?;
+        non_negative("thermal.radiator_ua_w_per_k", th.radiator_ua_w_per_k)?;
+        non_negative("thermal.radiator_ua_per_mps", th.radiator_ua_per_mps)?;
+        if th.thermostat_open_c >= th.thermostat_full_c {
+            return Err(err(
+                "thermal.thermostat_open_c",
+                th.thermostat_open_c,
+                "must lie below thermal.thermostat_full_c",
+            ));
+        }
+        positive(
+            "thermal.oil_capacitance_j_per_k",
+            th.oil_capacitance_j_per_k,
+        )?;
+        fraction("thermal.friction_heat_to_oil", th.friction_heat_to_oil)?;
+        non_negative("thermal.oil_ua_coolant_w_per_k", th.oil_ua_coolant_w_per_k)?;
+        positive(
+            "thermal.catalyst_capacitance_j_per_k",
+            th.catalyst_capacitance_j_per_k,
+        )?;
+        fraction("thermal.catalyst_effectiveness", th.catalyst_effectiveness)?;
+        non_negative(
+            "thermal.catalyst_ua_ambient_w_per_k",
+            th.catalyst_ua_ambient_w_per_k,
+        )?;
+        positive("thermal.air_fuel_ratio", th.air_fuel_ratio)?;
+        positive("thermal.exhaust_cp_j_per_kg_k", th.exhaust_cp_j_per_kg_k)?;
+        positive(
+            "thermal.trans_capacitance_j_per_k",
+            th.trans_capacitance_j_per_k,
+        )?;
+        non_negative(
+            "thermal.trans_ua_coolant_w_per_k",
+            th.trans_ua_coolant_w_per_k,
+        )?;
+        non_negative(
+            "thermal.trans_ua_ambient_w_per_k",
+            th.trans_ua_ambient_w_per_k,
+        )?;
+        non_negative("thermal.trans_ua_per_mps", th.trans_ua_per_mps)?;
+        finite("thermal.trans_hot_c", th.trans_hot_c)?;
+        finite("thermal.catalyst_hot_c", th.catalyst_hot_c)?;
+        if th.trans_cold_c >= th.trans_hot_c {
+            return Err(err(
+                "thermal.trans_cold_c",
+                th.trans_cold_c,
+                "must lie below thermal.trans_hot_c",
+            ));
+        }
+        positive("fuel.density_kg_per_l", self.fuel.density_kg_per_l)?;
+        if !(0.4..=1.2).contains(&self.fuel.density_kg_per_l) {
+            return Err(err(
+                "fuel.density_kg_per_l",
+                self.fuel.density_kg_per_l,
+                "a liquid fuel lies between 0.4 and 1.2 kg/L",
+            ));
+        }
+        non_negative("fuel.expansion_per_k", self.fuel.expansion_per_k)?;
+        positive("fuel.lhv_j_per_kg", self.fuel.lhv_j_per_kg)?;
+        self.effects
+            .validate()
+            .map_err(|(key, value, why)| err(&key, value, &why))?;
+        Ok(())
+    }
+}

@@ -1,0 +1,111 @@
+//! One backward step from power at the wheels to fuel power: gearbox, torque converter,
+//! accessories, engine. Pure functions; the estimator calls [`chain`] once for the estimate and
+//! again with one effect's inputs swapped for the fuel that effect adds.
+//!
+//! Power ledger of one step (W), closed by construction and checked by the energy-balance test:
+//! P_ind = P_wheel + L_gear + L_tc + P_acc + P_f + P_brakes, and P_fuel = P_ind/η_i·enrich.
+
+use crate::model::driveline::{gearbox_efficiency, gearbox_input_power};
+use crate::model::engine::{engine, EngineOut};
+use crate::model::params::Vehicle;
+use crate::model::torque_converter::{converter, ConverterOut};
+
+/// What the chain holds fixed across the evaluations of one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChainContext {
+    /// Gear, 1-based; 0 is neutral or park (engine decoupled).
+    pub gear: u8,
+    /// Lock-up clutch closed.
+    pub locked: bool,
+    /// Transmission input speed ω_t (rad/s).
+    pub turbine_speed_rad_s: f64,
+    /// Pedal released (allows fuel cut-off on overrun).
+    pub pedal_closed: bool,
+    /// Measured engine speed used instead of the converter's (observer mode) (rad/s).
+    pub engine_speed_override_rad_s: Option<f64>,
+}
+
+/// The inputs that effects change.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChainInputs {
+    /// Tractive power at the wheels (W).
+    pub wheel_w: f64,
+    /// Accessory load on the crankshaft (W).
+    pub accessories_w: f64,
+    /// Transmission oil temperature for the gearbox efficiency (°C).
+    pub trans_oil_c: f64,
+    /// Friction viscosity factor (-).
+    pub visc_factor: f64,
+    /// Enrichment multiplier (-).
+    pub enrich: f64,
+    /// Idle speed (rad/s).
+    pub idle_rad_s: f64,
+}
+
+/// Power flows of one chain evaluation (W).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChainOut {
+    /// Engine speed (rad/s).
+    pub engine_speed_rad_s: f64,
+    /// Gearbox efficiency used (-).
+    pub gearbox_efficiency: f64,
+    /// Gearbox + transaxle loss.
+    pub gearbox_loss_w: f64,
+    /// Converter result.
+    pub converter: ConverterOut,
+    /// Brake power the engine delivers, P_b = P_pump + P_acc.
+    pub brake_w: f64,
+    /// Engine result.
+    pub engine: EngineOut,
+}
+
+impl ChainOut {
+    /// Everything the service brakes absorb (W).
+    pub fn service_brake_w(&self) -> f64 {
+        self.converter.brake_w + self.engine.brake_w
+    }
+}
+
+/// Evaluates the chain for one step.
+pub fn chain(v: &Vehicle, ctx: &ChainContext, x: &ChainInputs) -> ChainOut {
+    let (eff, loss, conv) = if ctx.gear == 0 {
+        // Neutral: the engine idles against its accessories; the brakes take the wheels.
+        let c = ConverterOut {
+            pump_speed_rad_s: x.idle_rad_s,
+            pump_power_w: 0.0,
+            loss_w: 0.0,
+            brake_w: -x.wheel_w,
+        };
+        (1.0, 0.0, c)
+    } else {
+        let wt = ctx.turbine_speed_rad_s;
+        let torque = if wt > 1.0 { x.wheel_w / wt } else { 0.0 };
+        let eff = gearbox_efficiency(&v.gearbox, wt, torque, ctx.gear, x.trans_oil_c);
+        let (p_in, loss) = gearbox_input_power(x.wheel_w, eff);
+        (
+            eff,
+            loss,
+            converter(&v.torque_converter, wt, p_in, ctx.locked, x.idle_rad_s),
+        )
+    };
+    let speed = ctx
+        .engine_speed_override_rad_s
+        .unwrap_or(conv.pump_speed_rad_s);
+    let brake_w = conv.pump_power_w + x.accessories_w;
+    let e = engine(
+        &v.engine,
+        brake_w,
+        speed,
+        x.visc_factor,
+        x.enrich,
+        ctx.pedal_closed,
+    );
+    ChainOut {
+        engine_speed_rad_s: speed,
+        gearbox_efficiency: eff,
+        gearbox_loss_w: loss,
+        converter: conv,
+        brake_w,
+        engine: e,
+    }
+}

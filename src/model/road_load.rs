@@ -1,0 +1,159 @@
+//! Road load at the wheels: inertia, rolling resistance, grade and aerodynamic drag.
+//!
+//! Per step of length dt with speeds v₀ (start) and v₁ (end), the mean speed is
+//! v̄ = (v₀ + v₁)/2, as FASTSim uses. The powers (W) are
+//!
+//! - acceleration  P_a = m·(v₁² − v₀²)/(2·dt)
+//! - wheel inertia P_w = ½·I_w·((v₁/r)² − (v₀/r)²)/dt
+//! - rolling       P_r = m·g·Crr·cos θ·v̄
+//! - ascent        P_g = m·g·sin θ·v̄
+//! - drag          P_d = ½·ρ·Cd·A·(v̄ + v_w)·|v̄ + v_w|·v̄
+//!
+//! with θ = atan(grade) and v_w the head wind. With coast-down coefficients the rolling and drag
+//! terms are replaced by (A + B·v̄)·v̄·cos θ and C·(ρ/ρ_ref)·(v̄ + v_w)·|v̄ + v_w|·v̄.
+
+use crate::model::params::Body;
+
+/// Standard gravity g (m/s²).
+pub const G_MPS2: f64 = 9.80665;
+
+/// What the road asks of the wheels on one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RoadLoad {
+    /// Mean speed of the step v̄ (m/s).
+    pub mean_speed_mps: f64,
+    /// P_a (W).
+    pub accel_w: f64,
+    /// P_w (W).
+    pub wheel_inertia_w: f64,
+    /// P_r (W).
+    pub rolling_w: f64,
+    /// P_g (W).
+    pub ascent_w: f64,
+    /// P_d (W).
+    pub drag_w: f64,
+}
+
+impl RoadLoad {
+    /// Total tractive power at the wheels, P_a + P_w + P_r + P_g + P_d (W).
+    pub fn total_w(&self) -> f64 {
+        self.accel_w + self.wheel_inertia_w + self.rolling_w + self.ascent_w + self.drag_w
+    }
+}
+
+/// Everything the road load of one step depends on besides the body.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoadConditions {
+    /// Vehicle mass including payload m (kg).
+    pub mass_kg: f64,
+    /// Road grade, rise over run (-).
+    pub grade: f64,
+    /// Air density ρ (kg/m³).
+    pub density_kg_m3: f64,
+    /// Head wind v_w (m/s).
+    pub headwind_mps: f64,
+    /// Gravity g (m/s²); FASTSim uses 9.8.
+    pub g_mps2: f64,
+}
+
+/// Road load of one step from speeds v₀, v₁ (m/s) over dt (s).
+pub fn road_load(body: &Body, c: &RoadConditions, v0: f64, v1: f64, dt: f64) -> RoadLoad {
+    let v = 0.5 * (v0 + v1);
+    let theta = c.grade.atan();
+    let (sin_t, cos_t) = theta.sin_cos();
+    let accel_w = c.mass_kg * (v1 * v1 - v0 * v0) / (2.0 * dt);
+    let r = body.wheel_radius_m;
+    let wheel_inertia_w =
+        0.5 * body.wheel_inertia_kg_m2 * ((v1 / r).powi(2) - (v0 / r).powi(2)) / dt;
+    let ascent_w = c.mass_kg * c.g_mps2 * sin_t * v;
+    let air = v + c.headwind_mps;
+    let (rolling_w, drag_w) = match &body.coastdown {
+        None => (
+            c.mass_kg * c.g_mps2 * body.rolling_resistance * cos_t * v,
+            0.5 * c.density_kg_m3
+                * body.drag_coefficient
+                * body.frontal_area_m2
+                * air
+                * air.abs()
+                * v,
+        ),
+        Some(cd) => {
+            let moving = if v > 0.0 { 1.0 } else { 0.0 };
+            (
+                (cd.a_n * moving + cd.b_n_s_per_m * v) * cos_t * v,
+                cd.c_n_s2_per_m2
+                    * (c.density_kg_m3 / cd.reference_density_kg_m3)
+                    * air
+                    * air.abs()
+                    * v,
+            )
+        }
+    };
+    RoadLoad {
+        mean_speed_mps: v,
+        accel_w,
+        wheel_inertia_w,
+        rolling_w,
+        ascent_w,
+        drag_w,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn body() -> Body {
+        Body {
+            mass_kg: 1644.27,
+            drag_coefficient: 0.393,
+            frontal_area_m2: 2.12,
+            rolling_resistance: 0.007,
+            wheel_radius_m: 0.326,
+            wheel_inertia_kg_m2: 3.28,
+            coastdown: None,
+        }
+    }
+
+    fn cond(grade: f64, wind: f64) -> RoadConditions {
+        RoadConditions {
+            mass_kg: 1644.27,
+            grade,
+            density_kg_m3: 1.2,
+            headwind_mps: wind,
+            g_mps2: G_MPS2,
+        }
+    }
+
+    #[test]
+    fn steady_flat_is_rolling_plus_drag() {
+        let l = road_load(&body(), &cond(0.0, 0.0), 20.0, 20.0, 0.1);
+        assert_eq!(l.accel_w, 0.0);
+        assert_eq!(l.ascent_w, 0.0);
+        let drag = 0.5 * 1.2 * 0.393 * 2.12 * 8000.0;
+        assert!((l.drag_w - drag).abs() < 1e-9);
+        assert!((l.rolling_w - 1644.27 * G_MPS2 * 0.007 * 20.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn tail_wind_faster_than_car_pushes() {
+        let l = road_load(&body(), &cond(0.0, -30.0), 10.0, 10.0, 0.1);
+        assert!(l.drag_w < 0.0);
+    }
+
+    #[test]
+    fn coastdown_matches_physical_when_equivalent() {
+        let mut b = body();
+        let a = 1644.27 * G_MPS2 * 0.007;
+        let c = 0.5 * 1.2 * 0.393 * 2.12;
+        b.coastdown = Some(crate::model::params::Coastdown {
+            a_n: a,
+            b_n_s_per_m: 0.0,
+            c_n_s2_per_m2: c,
+            reference_density_kg_m3: 1.2,
+        });
+        let l1 = road_load(&body(), &cond(0.02, 3.0), 15.0, 16.0, 0.1);
+        let l2 = road_load(&b, &cond(0.02, 3.0), 15.0, 16.0, 0.1);
+        assert!((l1.total_w() - l2.total_w()).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,134 @@
+//! Torque converter: speed-ratio model with a capacity factor, and the lock-up clutch.
+//!
+//! Unlocked and driving, with speed ratio SR = ω_t/ω_p, the torque ratio falls linearly from
+//! stall to the coupling point, TR = TR_s − (TR_s − 1)·SR/SR_c for SR < SR_c, else 1, and the
+//! pump absorbs T_p = T_t/TR at a speed ω_p = max(ω_t/SR_c, K·√T_p, ω_idle). Efficiency TR·SR
+//! stays below one, so the loss T_p·ω_p − T_t·ω_t is never negative. On overrun the wheels drive
+//! the engine at ω_p = max(SR_o·ω_t, ω_idle); at standstill or creeping with the engine at idle
+//! the pump absorbs the creep torque T_p = (ω_p/K)²·(1 − SR/SR_c), all of it lost as heat.
+
+use crate::model::params::TorqueConverter;
+
+/// Pump side of the converter on one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConverterOut {
+    /// Pump (engine) speed ω_p (rad/s).
+    pub pump_speed_rad_s: f64,
+    /// Pump power T_p·ω_p (W); negative when the wheels drive the engine.
+    pub pump_power_w: f64,
+    /// Converter loss (W), heat into the transmission oil.
+    pub loss_w: f64,
+    /// Turbine power absorbed by the service brakes in creep (W).
+    pub brake_w: f64,
+}
+
+fn torque_ratio(tc: &TorqueConverter, sr: f64) -> f64 {
+    if sr < tc.coupling_speed_ratio {
+        tc.stall_torque_ratio - (tc.stall_torque_ratio - 1.0) * sr / tc.coupling_speed_ratio
+    } else {
+        1.0
+    }
+}
+
+/// Converter on one step, from the turbine speed ω_t (rad/s) and turbine power P_t (W).
+pub fn converter(
+    tc: &TorqueConverter,
+    turbine_speed_rad_s: f64,
+    turbine_power_w: f64,
+    locked: bool,
+    idle_rad_s: f64,
+) -> ConverterOut {
+    let wt = turbine_speed_rad_s.max(0.0);
+    if locked && wt >= idle_rad_s {
+        return ConverterOut {
+            pump_speed_rad_s: wt,
+            pump_power_w: turbine_power_w,
+            loss_w: 0.0,
+            brake_w: 0.0,
+        };
+    }
+    if turbine_power_w > 0.0 && wt > 0.0 {
+        let tt = turbine_power_w / wt;
+        let mut tp = tt;
+        let mut wp = (wt / tc.coupling_speed_ratio)
+            .max(tc.k_factor * tp.sqrt())
+            .max(idle_rad_s);
+        for _ in 0..3 {
+            let tr = torque_ratio(tc, (wt / wp).min(1.0));
+            tp = tt / tr;
+            wp = (wt / tc.coupling_speed_ratio)
+                .max(tc.k_factor * tp.sqrt())
+                .max(idle_rad_s);
+        }
+        let tr = torque_ratio(tc, (wt / wp).min(1.0));
+        tp = tt / tr;
+        let pump = tp * wp;
+        return ConverterOut {
+            pump_speed_rad_s: wp,
+            pump_power_w: pump,
+            loss_w: (pump - turbine_power_w).max(0.0),
+            brake_w: 0.0,
+        };
+    }
+    // Overrun, creep or standstill.
+    let wp = (tc.overrun_speed_ratio * wt).max(idle_rad_s);
+    if wp < wt && wt > 0.0 {
+        // The wheels drive the engine through the fluid: T_p = T_t, loss T_t·(ω_p − ω_t) ≥ 0.
+        let tt = turbine_power_w / wt;
+        let pump = tt * wp;
+        return ConverterOut {
+            pump_speed_rad_s: wp,
+            pump_power_w: pump,
+            loss_w: pump - turbine_power_w,
+            brake_w: 0.0,
+        };
+    }
+    let sr = (wt / wp).min(1.0);
+    let creep_nm = (wp / tc.k_factor).powi(2) * (1.0 - sr / tc.coupling_speed_ratio).max(0.0);
+    let pump = creep_nm * wp;
+    ConverterOut {
+        pump_speed_rad_s: wp,
+        pump_power_w: pump,
+        loss_w: pump,
+        brake_w: -turbine_power_w.min(0.0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tc() -> TorqueConverter {
+        TorqueConverter {
+            k_factor: 22.0,
+            stall_torque_ratio: 2.0,
+            coupling_speed_ratio: 0.9,
+            overrun_speed_ratio: 0.97,
+            lockup_min_gear: 3,
+            lockup_speed_kph: 40.0,
+        }
+    }
+
+    #[test]
+    fn energy_never_created() {
+        for &wt in &[0.0, 5.0, 50.0, 150.0, 400.0] {
+            for &p in &[-30_000.0, -1000.0, 0.0, 500.0, 5_000.0, 60_000.0] {
+                for locked in [false, true] {
+                    let o = converter(&tc(), wt, p, locked, 73.0);
+                    assert!(o.loss_w >= -1e-9, "wt {wt} p {p}: {o:?}");
+                    let balance = o.pump_power_w - (p + o.loss_w + o.brake_w);
+                    assert!(balance.abs() < 1e-6, "wt {wt} p {p}: {o:?}");
+                    assert!(o.pump_speed_rad_s >= 73.0 - 1e-9 || locked);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn slip_grows_with_torque() {
+        let light = converter(&tc(), 150.0, 3_000.0, false, 73.0);
+        let heavy = converter(&tc(), 150.0, 40_000.0, false, 73.0);
+        assert!(heavy.pump_speed_rad_s > light.pump_speed_rad_s);
+        assert!(heavy.loss_w / 40_000.0 > light.loss_w / 3_000.0 * 0.99);
+    }
+}

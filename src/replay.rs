@@ -1,0 +1,181 @@
+//! Offline replay: the estimator over recorded files, as fast as it can, on the file's own
+//! clock. Diagnose and calibrate drive the same functions.
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::estimator::{Estimator, EstimatorConfig, LITRES_PER_GALLON, METRES_PER_MILE};
+use crate::model::Vehicle;
+use crate::signals::{default_stale_after_s, read_csv, ColumnMap, Trace, CHANNEL_COUNT};
+use crate::stream::StreamRecord;
+
+/// The estimator's step (s).
+pub const STEP_S: f64 = 0.1;
+
+/// How to replay.
+#[derive(Debug, Clone)]
+pub struct ReplayOptions {
+    pub config: EstimatorConfig,
+    /// Staleness limit per input (s).
+    pub stale_after_s: [f64; CHANNEL_COUNT],
+}
+
+impl Default for ReplayOptions {
+    fn default() -> Self {
+        ReplayOptions {
+            config: EstimatorConfig::default(),
+            stale_after_s: default_stale_after_s(),
+        }
+    }
+}
+
+/// What a replay of one trip (or several) amounts to. The first nine fields are fixed names.
+#[derive(Debug, Clone, Serialize, PartialEq, Default)]
+pub struct Summary {
+    pub distance_km: f64,
+    pub duration_s: f64,
+    pub steps: u64,
+    pub fuel_measured_g: f64,
+    pub fuel_predicted_g: f64,
+    /// (predicted − measured)/measured over the steps with a measurement (%).
+    pub fuel_error_pct: Option<f64>,
+    /// RMS of the measured − predicted fuel rate over the steps with a measurement (g/s).
+    pub rate_rmse_gps: Option<f64>,
+    pub mpg_measured: Option<f64>,
+    pub mpg_predicted: Option<f64>,
+    /// Source file(s).
+    pub file: String,
+    /// Vehicle name.
+    pub vehicle: String,
+    /// Steps that had a measured fuel rate.
+    pub measured_steps: u64,
+    /// Predicted fuel over the steps with a measurement (g).
+    pub fuel_predicted_matched_g: f64,
+    /// Number of input problems reported while reading.
+    pub input_warnings: usize,
+    #[serde(skip)]
+    sum_sq_gps2: f64,
+    #[serde(skip)]
+    distance_matched_m: f64,
+    #[serde(skip)]
+    density_kg_per_l: f64,
+}
+
+impl Summary {
+    fn finish(&mut self) {
+        let n = self.measured_steps as f64;
+        self.rate_rmse_gps = (n > 0.0).then(|| (self.sum_sq_gps2 / n).sqrt());
+        self.fuel_error_pct = (self.fuel_measured_g > 0.0).then(|| {
+            100.0 * (self.fuel_predicted_matched_g - self.fuel_measured_g) / self.fuel_measured_g
+        });
+        let g_per_gal = self.density_kg_per_l * 1000.0 * LITRES_PER_GALLON;
+        let mpg =
+            |m: f64, g: f64| (g > 0.0 && m > 0.0).then(|| m / METRES_PER_MILE / (g / g_per_gal));
+        self.mpg_predicted = mpg(self.distance_km * 1000.0, self.fuel_predicted_g);
+        self.mpg_measured = mpg(self.distance_matched_m, self.fuel_measured_g);
+    }
+
+    /// Adds another trip's totals (several files replayed as one campaign).
+    pub fn merge(&mut self, o: &Summary) {
+        if self.file.is_empty() {
+            self.file = o.file.clone();
+        } else {
+            self.file = format!("{}, {}", self.file, o.file);
+        }
+        self.vehicle = o.vehicle.clone();
+        self.distance_km += o.distance_km;
+        self.duration_s += o.duration_s;
+        self.steps += o.steps;
+        self.fuel_measured_g += o.fuel_measured_g;
+        self.fuel_predicted_g += o.fuel_predicted_g;
+        self.measured_steps += o.measured_steps;
+        self.fuel_predicted_matched_g += o.fuel_predicted_matched_g;
+        self.input_warnings += o.input_warnings;
+        self.sum_sq_gps2 += o.sum_sq_gps2;
+        self.distance_matched_m += o.distance_matched_m;
+        self.density_kg_per_l = o.density_kg_per_l;
+        self.finish();
+    }
+
+    /// The short human summary printed on the terminal.
+    pub fn human(&self) -> String {
+        let f = |x: Option<f64>, p: usize| x.map_or("n/a".to_string(), |v| format!("{v:.p$}"));
+        format!(
+            "{}\n  vehicle     {}\n  distance    {:.2} km in {:.0} s ({} steps)\n  fuel        measured {:.1} g, predicted {:.1} g, error {} %\n  economy     measured {} mpg, predicted {} mpg\n  rate RMSE   {} g/s{}",
+            self.file,
+            self.vehicle,
+            self.distance_km,
+            self.duration_s,
+            self.steps,
+            self.fuel_measured_g,
+            self.fuel_predicted_g,
+            f(self.fuel_error_pct, 2),
+            f(self.mpg_measured, 2),
+            f(self.mpg_predicted, 2),
+            f(self.rate_rmse_gps, 4),
+            if self.input_warnings > 0 { format!("\n  input       {} problems reported (see above)", self.input_warnings) } else { String::new() }
+        )
+    }
+}
+
+/// Reads a recorded file into a trace: CSV through a column map.
+pub fn load_trace(path: &Path, map: &ColumnMap, vehicle: &Vehicle) -> anyhow::Result<Trace> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    match ext.as_str() {
+        "csv" | "txt" | "" => Ok(read_csv(path, map, vehicle.fuel.density_kg_per_l)?),
+        other => anyhow::bail!(
+            "{}: unknown file type `.{other}`; replay reads CSV files (.csv) and candump logs (.log)",
+            path.display()
+        ),
+    }
+}
+
+/// Replays one trace with a fresh estimator; `sink` sees every record.
+pub fn replay_trace(
+    trace: &Trace,
+    vehicle: &Vehicle,
+    opts: &ReplayOptions,
+    mut sink: impl FnMut(&StreamRecord),
+) -> Summary {
+    let mut est = Estimator::new(vehicle, opts.config);
+    let mut s = Summary {
+        file: trace.origin.clone(),
+        vehicle: vehicle.name.clone(),
+        input_warnings: trace.warning_count,
+        density_kg_per_l: vehicle.fuel.density_kg_per_l,
+        ..Default::default()
+    };
+    let mut first = None;
+    let mut last = None;
+    for tick in trace.ticks(STEP_S, opts.stale_after_s) {
+        let e = est.step(&tick.inputs, STEP_S);
+        first.get_or_insert(tick.time_s);
+        last = Some(tick.time_s);
+        s.steps += 1;
+        if let Some(r) = e.residual_gps {
+            s.measured_steps += 1;
+            s.sum_sq_gps2 += r * r;
+            s.distance_matched_m += e.power.road.mean_speed_mps * STEP_S;
+        }
+        s.fuel_predicted_g = e.fuel_predicted_g;
+        s.fuel_measured_g = e.fuel_measured_g;
+        s.fuel_predicted_matched_g = e.fuel_predicted_matched_g;
+        s.distance_km = e.distance_m / 1000.0;
+        sink(&StreamRecord {
+            time_s: tick.time_s,
+            estimate: e,
+            ages_s: tick.ages_s,
+        });
+    }
+    s.duration_s = match (first, last) {
+        (Some(a), Some(b)) => b - a + STEP_S,
+        _ => 0.0,
+    };
+    s.finish();
+    s
+}

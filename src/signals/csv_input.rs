@@ -1,0 +1,458 @@
+//! CSV input: the canonical layout, and any other layout through a column map
+//! (`config/inputs/NAME.toml`: header name, target input, unit or scale).
+//!
+//! Bad cells do not stop a file: each is reported with file, line and column, and the rest of
+//! the data is kept.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::Deserialize;
+
+use crate::signals::channel::Channel;
+use crate::signals::trace::Trace;
+
+/// A CSV file or column map that cannot be used at all.
+#[derive(Debug, thiserror::Error)]
+pub enum CsvError {
+    #[error("cannot read {path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Format { path: String, message: String },
+}
+
+/// How one source column becomes a canonical input.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ColumnSpec {
+    /// Header of the column in the source file.
+    pub header: String,
+    /// Unit of the source column (`mph`, `m/s`, `degF`, `K`, `cm3/s`, `L/h`, `kg/h`, `Pa`,
+    /// `ratio`, `ft`, `ms`, ...); absent means the canonical unit.
+    #[serde(default)]
+    pub unit: Option<String>,
+    /// Multiplier applied after the unit conversion.
+    #[serde(default)]
+    pub scale: Option<f64>,
+    /// Offset added after the scale.
+    #[serde(default)]
+    pub offset: Option<f64>,
+}
+
+/// A column map: canonical input name → source column.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ColumnMap {
+    /// What layout this maps, for messages.
+    #[serde(default)]
+    pub description: Option<String>,
+    /// Fuel density for volumetric fuel columns (kg/L); the vehicle's is used when absent.
+    #[serde(default)]
+    pub fuel_density_kg_per_l: Option<f64>,
+    /// Canonical name (`time_s`, `speed_kph`, ...) → source column.
+    pub columns: BTreeMap<String, ColumnSpec>,
+}
+
+impl ColumnMap {
+    /// The identity map of the canonical CSV.
+    pub fn canonical() -> ColumnMap {
+        let mut columns = BTreeMap::new();
+        columns.insert("time_s".to_string(), spec("time_s"));
+        for c in Channel::ALL {
+            columns.insert(c.column().to_string(), spec(c.column()));
+        }
+        ColumnMap {
+            description: Some("canonical fueltwin CSV".into()),
+            fuel_density_kg_per_l: None,
+            columns,
+        }
+    }
+
+    /// Reads a column map and checks its target names and units.
+    pub fn load(path: &Path) -> Result<ColumnMap, CsvError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| CsvError::Io {
+            path: p.clone(),
+            source,
+        })?;
+        Self::from_toml(&text, &p)
+    }
+
+    /// Parses column-map TOML; `origin` names it in errors.
+    pub fn from_toml(text: &str, origin: &str) -> Result<ColumnMap, CsvError> {
+        let p = origin.to_string();
+        let map: ColumnMap = toml::from_str(text).map_err(|e| CsvError::Format {
+            path: p.clone(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        for (name, s) in &map.columns {
+            if name != "time_s" && Channel::from_column(name).is_none() {
+                return Err(CsvError::Format {
+                    path: p,
+                    message: format!(
+                        "columns.{name}: not an input; the inputs are time_s, {}",
+                        Channel::ALL.map(|c| c.column()).join(", ")
+                    ),
+                });
+            }
+            if let Some(u) = &s.unit {
+                if conversion(name, u, 0.75).is_none() {
+                    return Err(CsvError::Format {
+                        path: p,
+                        message: format!("columns.{name}.unit: unknown unit `{u}` for {name}"),
+                    });
+                }
+            }
+        }
+        if !map.columns.contains_key("time_s") || !map.columns.contains_key("speed_kph") {
+            return Err(CsvError::Format {
+                path: p,
+                message: "a column map needs at least columns.time_s and columns.speed_kph".into(),
+            });
+        }
+        if let Some(d) = map.fuel_density_kg_per_l {
+            if !(0.4..=1.2).contains(&d) {
+                return Err(CsvError::Format {
+                    path: p,
+                    message: format!(
+                        "fuel_density_kg_per_l = {d}: a liquid fuel lies between 0.4 and 1.2 kg/L"
+                    ),
+                });
+            }
+        }
+        Ok(map)
+    }
+}
+
+fn spec(h: &str) -> ColumnSpec {
+    ColumnSpec {
+        header: h.to_string(),
+        unit: None,
+        scale: None,
+        offset: None,
+    }
+}
+
+/// Conversion (scale, offset) from `unit` to the canonical unit of input `name`.
+fn conversion(name: &str, unit: &str, density_kg_per_l: f64) -> Option<(f64, f64)> {
+    let u = unit.trim().to_ascii_lowercase();
+    let u = u.as_str();
+    let id = Some((1.0, 0.0));
+    match name {
+        "time_s" => match u {
+            "s" => id,
+            "ms" => Some((1e-3, 0.0)),
+            "min" => Some((60.0, 0.0)),
+            _ => None,
+        },
+        "speed_kph" => match u {
+            "kph" | "km/h" => id,
+            "mph" => Some((1.609_344, 0.0)),
+            "m/s" | "mps" => Some((3.6, 0.0)),
+            _ => None,
+        },
+        "coolant_c" | "oil_c" | "trans_oil_c" | "catalyst_c" | "ambient_c" => match u {
+            "c" | "degc" => id,
+            "f" | "degf" => Some((5.0 / 9.0, -32.0 * 5.0 / 9.0)),
+            "k" => Some((1.0, -273.15)),
+            _ => None,
+        },
+        "baro_kpa" => match u {
+            "kpa" => id,
+            "pa" => Some((1e-3, 0.0)),
+            "hpa" | "mbar" => Some((0.1, 0.0)),
+            "bar" => Some((100.0, 0.0)),
+            "psi" => Some((6.894_757, 0.0)),
+            "inhg" => Some((3.386_39, 0.0)),
+            _ => None,
+        },
+        "elevation_m" => match u {
+            "m" => id,
+            "ft" => Some((0.3048, 0.0)),
+            _ => None,
+        },
+        "grade_pct" => match u {
+            "pct" | "%" => id,
+            "ratio" => Some((100.0, 0.0)),
+            _ => None,
+        },
+        "fuel_rate_gps" => match u {
+            "g/s" => id,
+            "kg/h" => Some((1.0 / 3.6, 0.0)),
+            "g/h" => Some((1.0 / 3600.0, 0.0)),
+            "cm3/s" | "ccps" | "ml/s" => Some((density_kg_per_l, 0.0)),
+            "l/h" => Some((density_kg_per_l / 3.6, 0.0)),
+            "gal/h" => Some((density_kg_per_l * 3.785_411_784 / 3.6, 0.0)),
+            _ => None,
+        },
+        "pedal_pct" => match u {
+            "pct" | "%" => id,
+            "ratio" => Some((100.0, 0.0)),
+            _ => None,
+        },
+        "engine_rpm" => match u {
+            "rpm" => id,
+            "rad/s" => Some((30.0 / std::f64::consts::PI, 0.0)),
+            _ => None,
+        },
+        "engine_torque_nm" => match u {
+            "nm" | "n·m" | "n.m" => id,
+            "lbft" | "lb-ft" => Some((1.355_818, 0.0)),
+            _ => None,
+        },
+        "gear" | "ac_on" => match u {
+            "" | "-" => id,
+            _ => None,
+        },
+        _ => None,
+    }
+}
+
+/// Most warnings kept in full per file; the rest are only counted.
+const MAX_WARNINGS: usize = 50;
+/// Longest accepted file (bytes): a hostile file must not exhaust memory.
+const MAX_FILE_BYTES: u64 = 2 << 30;
+
+/// Reads a CSV file through `map` into a trace of timed samples.
+pub fn read_csv(
+    path: &Path,
+    map: &ColumnMap,
+    vehicle_density_kg_per_l: f64,
+) -> Result<Trace, CsvError> {
+    let p = path.display().to_string();
+    let meta = std::fs::metadata(path).map_err(|source| CsvError::Io {
+        path: p.clone(),
+        source,
+    })?;
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(CsvError::Format {
+            path: p,
+            message: format!(
+                "{} bytes is larger than the 2 GiB limit; split the file",
+                meta.len()
+            ),
+        });
+    }
+    let file = std::fs::File::open(path).map_err(|source| CsvError::Io {
+        path: p.clone(),
+        source,
+    })?;
+    read_csv_from(
+        std::io::BufReader::new(file),
+        &p,
+        map,
+        vehicle_density_kg_per_l,
+    )
+}
+
+/// Reads CSV text from any reader; `origin` names it in messages.
+pub fn read_csv_from<R: std::io::Read>(
+    reader: R,
+    origin: &str,
+    map: &ColumnMap,
+    vehicle_density_kg_per_l: f64,
+) -> Result<Trace, CsvError> {
+    let fmt = |message: String| CsvError::Format {
+        path: origin.to_string(),
+        message,
+    };
+    let mut rdr = csv::ReaderBuilder::new()
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(reader);
+    let headers = rdr
+        .headers()
+        .map_err(|e| fmt(format!("line 1: cannot read the header: {e}")))?
+        .clone();
+    let density = map
+        .fuel_density_kg_per_l
+        .unwrap_or(vehicle_density_kg_per_l);
+    // (canonical name, column index, scale, offset)
+    let mut cols: Vec<(Option<Channel>, usize, f64, f64, &str)> = Vec::new();
+    let mut time_col = None;
+    for (name, s) in &map.columns {
+        let Some(idx) = headers.iter().position(|h| h == s.header) else {
+            continue;
+        };
+        let (mut k, mut o) = match &s.unit {
+            Some(u) => conversion(name, u, density)
+                .ok_or_else(|| fmt(format!("column `{}`: unknown unit `{u}`", s.header)))?,
+            None => (1.0, 0.0),
+        };
+        if let Some(sc) = s.scale {
+            k *= sc;
+            o *= sc;
+        }
+        if let Some(off) = s.offset {
+            o += off;
+        }
+        if name == "time_s" {
+            time_col = Some((idx, k, o));
+        } else {
+            cols.push((Channel::from_column(name), idx, k, o, s.header.as_str()));
+        }
+    }
+    let Some((time_idx, tk, to)) = time_col else {
+        return Err(fmt(format!(
+            "no time column `{}` in the header; name the time column in a column map (--inputs)",
+            map.columns
+                .get("time_s")
+                .map_or("time_s", |s| s.header.as_str())
+        )));
+    };
+    if !cols.iter().any(|c| c.0 == Some(Channel::Speed)) {
+        return Err(fmt(format!(
+            "no speed column `{}` in the header; speed is the one input the model cannot do without",
+            map.columns.get("speed_kph").map_or("speed_kph", |s| s.header.as_str())
+        )));
+    }
+    let mut trace = Trace::new(origin);
+    let warn = |trace: &mut Trace, msg: String| {
+        trace.warning_count += 1;
+        if trace.warnings.len() < MAX_WARNINGS {
+            trace.warnings.push(format!("{origin}: {msg}"));
+        }
+    };
+    let mut last_t = f64::NEG_INFINITY;
+    let mut record = csv::StringRecord::new();
+    let mut line = 1usize;
+    loop {
+        match rdr.read_record(&mut record) {
+            Ok(false) => break,
+            Ok(true) => {}
+            Err(e) => {
+                line += 1;
+                warn(
+                    &mut trace,
+                    format!("line {line}: unreadable row skipped: {e}"),
+                );
+                continue;
+            }
+        }
+        line = record.position().map_or(line + 1, |p| p.line() as usize);
+        let cell = record.get(time_idx).unwrap_or("");
+        let t = match cell.parse::<f64>() {
+            Ok(t) if t.is_finite() => t * tk + to,
+            _ => {
+                warn(
+                    &mut trace,
+                    format!("line {line}: time `{cell}` is not a number; row skipped"),
+                );
+                continue;
+            }
+        };
+        if t <= last_t {
+            warn(
+                &mut trace,
+                format!(
+                    "line {line}: time {t} s does not increase (previous {last_t} s); row skipped"
+                ),
+            );
+            continue;
+        }
+        last_t = t;
+        trace.rows += 1;
+        for &(ch, idx, k, o, header) in &cols {
+            let Some(ch) = ch else { continue };
+            let raw = record.get(idx).unwrap_or("");
+            if raw.is_empty() {
+                continue;
+            }
+            let parsed = match raw {
+                "true" | "TRUE" | "on" => Some(1.0),
+                "false" | "FALSE" | "off" => Some(0.0),
+                _ => raw.parse::<f64>().ok(),
+            };
+            let Some(value) = parsed.filter(|v| v.is_finite()).map(|v| v * k + o) else {
+                warn(
+                    &mut trace,
+                    format!(
+                        "line {line}, column `{header}`: `{raw}` is not a number; cell ignored"
+                    ),
+                );
+                continue;
+            };
+            let (lo, hi) = ch.valid_range();
+            if !(lo..=hi).contains(&value) {
+                warn(
+                    &mut trace,
+                    format!(
+                        "line {line}, column `{header}`: {value} {} lies outside {lo}..{hi}; cell ignored",
+                        ch.column()
+                    ),
+                );
+                continue;
+            }
+            trace.push(ch, t, value);
+        }
+    }
+    if trace.rows == 0 {
+        return Err(fmt("no data rows".into()));
+    }
+    if trace.series(Channel::Speed).is_empty() {
+        return Err(fmt("the speed column holds no valid sample".into()));
+    }
+    Ok(trace)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn canonical_with_bad_cells_keeps_the_rest() {
+        let text = "time_s,speed_kph,coolant_c,fuel_rate_gps\n0,0,20,0.2\n0.1,abc,20,0.2\n0.1,1,20,0.3\n0.2,2,999,0.4\n";
+        let t = read_csv_from(text.as_bytes(), "t.csv", &ColumnMap::canonical(), 0.745).unwrap();
+        assert_eq!(t.rows, 2, "{:?}", t.warnings);
+        assert_eq!(t.series(Channel::Speed).len(), 1);
+        assert_eq!(t.series(Channel::FuelRate).len(), 2);
+        assert_eq!(t.warning_count, 3, "{:?}", t.warnings);
+        assert!(t.warnings[0].contains("line 3"), "{:?}", t.warnings);
+        assert!(t
+            .warnings
+            .iter()
+            .any(|w| w.contains("coolant_c") && w.contains("999")));
+    }
+
+    #[test]
+    fn missing_speed_is_an_error_that_says_what_to_do() {
+        let e = read_csv_from(
+            "time_s,x\n0,1\n".as_bytes(),
+            "t.csv",
+            &ColumnMap::canonical(),
+            0.745,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("speed"), "{e}");
+    }
+
+    #[test]
+    fn units_convert() {
+        let mut map = ColumnMap::canonical();
+        map.columns.insert(
+            "speed_kph".into(),
+            ColumnSpec {
+                header: "v".into(),
+                unit: Some("mph".into()),
+                scale: None,
+                offset: None,
+            },
+        );
+        map.columns.insert(
+            "fuel_rate_gps".into(),
+            ColumnSpec {
+                header: "f".into(),
+                unit: Some("cm3/s".into()),
+                scale: None,
+                offset: None,
+            },
+        );
+        let t = read_csv_from("time_s,v,f\n0,10,1\n".as_bytes(), "t", &map, 0.75).unwrap();
+        assert!((t.series(Channel::Speed)[0].1 - 16.09344).abs() < 1e-9);
+        assert!((t.series(Channel::FuelRate)[0].1 - 0.75).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,10 @@
+//! Which source column (or, with the CAN layer, which DBC signal) feeds which model input; units;
+//! resampling to the 10 Hz grid; staleness.
+
+pub mod channel;
+pub mod csv_input;
+pub mod trace;
+
+pub use channel::{Channel, CHANNEL_COUNT};
+pub use csv_input::{read_csv, ColumnMap};
+pub use trace::{default_stale_after_s, Tick, Trace};

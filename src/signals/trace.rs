@@ -1,0 +1,202 @@
+//! A trace: timed samples of each input channel from one source, and the resampler that turns
+//! it into estimator inputs on the 10 Hz grid.
+//!
+//! Samples arrive at any rate. On each tick a continuous channel is interpolated between the
+//! samples around it, a discrete one (gear, A/C clutch) is held; a channel whose latest sample
+//! is older than its staleness limit counts as missing, and the model supplies it. Every tick
+//! also reports the age of each channel's latest sample.
+
+use crate::estimator::Inputs;
+use crate::signals::channel::{Channel, CHANNEL_COUNT};
+
+/// Timed samples of every channel, in canonical units.
+#[derive(Debug, Clone, Default)]
+pub struct Trace {
+    /// Where the samples came from (file name), for messages.
+    pub origin: String,
+    /// Rows (or frames) read.
+    pub rows: usize,
+    /// The first warnings in full.
+    pub warnings: Vec<String>,
+    /// How many warnings there were in all.
+    pub warning_count: usize,
+    series: [Vec<(f64, f64)>; CHANNEL_COUNT],
+}
+
+impl Trace {
+    /// An empty trace from `origin`.
+    pub fn new(origin: &str) -> Self {
+        Trace {
+            origin: origin.to_string(),
+            ..Default::default()
+        }
+    }
+
+    /// Appends a sample; samples of a channel must come in increasing time.
+    pub fn push(&mut self, ch: Channel, t: f64, value: f64) {
+        let s = &mut self.series[ch.index()];
+        if s.last().is_some_and(|&(t0, _)| t <= t0) {
+            return;
+        }
+        s.push((t, value));
+    }
+
+    /// Samples of one channel, (time s, value).
+    pub fn series(&self, ch: Channel) -> &[(f64, f64)] {
+        &self.series[ch.index()]
+    }
+
+    /// First and last sample time of the speed channel (s).
+    pub fn span(&self) -> Option<(f64, f64)> {
+        let s = self.series(Channel::Speed);
+        Some((s.first()?.0, s.last()?.0))
+    }
+
+    /// Resamples on a grid of step `dt` from the first to the last speed sample.
+    pub fn ticks(&self, dt: f64, stale_after_s: [f64; CHANNEL_COUNT]) -> Ticks<'_> {
+        let (t0, t1) = self.span().unwrap_or((0.0, -1.0));
+        Ticks {
+            trace: self,
+            dt,
+            t0,
+            t1,
+            k: 0,
+            cursor: [0; CHANNEL_COUNT],
+            stale_after_s,
+        }
+    }
+}
+
+/// Default staleness limit per channel for file replay (s): a 1 Hz logger channel may miss a
+/// sample or two; temperatures change slowly.
+pub fn default_stale_after_s() -> [f64; CHANNEL_COUNT] {
+    let mut s = [3.0; CHANNEL_COUNT];
+    for c in [
+        Channel::Coolant,
+        Channel::Oil,
+        Channel::TransOil,
+        Channel::Catalyst,
+        Channel::Ambient,
+        Channel::Baro,
+        Channel::Elevation,
+    ] {
+        s[c.index()] = 10.0;
+    }
+    s
+}
+
+/// One tick of the resampled trace.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tick {
+    /// Time of the tick (s, the source's clock).
+    pub time_s: f64,
+    pub inputs: Inputs,
+    /// Age of each channel's latest sample at this tick (s); `None` if it never had one.
+    pub ages_s: [Option<f64>; CHANNEL_COUNT],
+}
+
+/// Iterator over the ticks of a trace.
+pub struct Ticks<'a> {
+    trace: &'a Trace,
+    dt: f64,
+    t0: f64,
+    t1: f64,
+    k: u64,
+    cursor: [usize; CHANNEL_COUNT],
+    stale_after_s: [f64; CHANNEL_COUNT],
+}
+
+impl Iterator for Ticks<'_> {
+    type Item = Tick;
+
+    fn next(&mut self) -> Option<Tick> {
+        let t = self.t0 + self.k as f64 * self.dt;
+        if t > self.t1 + 1e-9 {
+            return None;
+        }
+        self.k += 1;
+        let mut vals = [None; CHANNEL_COUNT];
+        let mut ages_s = [None; CHANNEL_COUNT];
+        for ch in Channel::ALL {
+            let i = ch.index();
+            let s = &self.trace.series[i];
+            // Advance the cursor to the last sample at or before t (with a little slack for
+            // floating-point grid times).
+            let c = &mut self.cursor[i];
+            while *c + 1 < s.len() && s[*c + 1].0 <= t + 1e-9 {
+                *c += 1;
+            }
+            let Some(&(ta, va)) = s.get(*c) else { continue };
+            if ta > t + 1e-9 {
+                continue;
+            }
+            let age = (t - ta).max(0.0);
+            ages_s[i] = Some(age);
+            if age > self.stale_after_s[i] {
+                continue;
+            }
+            let v = match s.get(*c + 1) {
+                Some(&(tb, vb))
+                    if !ch.is_discrete() && tb > ta && tb - ta <= self.stale_after_s[i] =>
+                {
+                    va + (vb - va) * (t - ta) / (tb - ta)
+                }
+                _ => va,
+            };
+            vals[i] = Some(v);
+        }
+        let get = |c: Channel| vals[c.index()];
+        let inputs = Inputs {
+            speed_mps: get(Channel::Speed).unwrap_or(0.0).max(0.0) / 3.6,
+            engine_rpm: get(Channel::EngineRpm),
+            pedal_pct: get(Channel::Pedal),
+            gear: get(Channel::Gear).map(|g| g.round().clamp(0.0, 12.0) as u8),
+            engine_torque_nm: get(Channel::EngineTorque),
+            coolant_c: get(Channel::Coolant),
+            oil_c: get(Channel::Oil),
+            trans_oil_c: get(Channel::TransOil),
+            catalyst_c: get(Channel::Catalyst),
+            ambient_c: get(Channel::Ambient),
+            baro_pa: get(Channel::Baro).map(|k| k * 1000.0),
+            elevation_m: get(Channel::Elevation),
+            grade: get(Channel::Grade).map(|g| g / 100.0),
+            ac_on: get(Channel::AcOn).map(|a| a >= 0.5),
+            fuel_gps: get(Channel::FuelRate),
+        };
+        Some(Tick {
+            time_s: t,
+            inputs,
+            ages_s,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interpolates_holds_and_goes_stale() {
+        let mut t = Trace::new("x");
+        t.push(Channel::Speed, 0.0, 0.0);
+        t.push(Channel::Speed, 1.0, 36.0);
+        t.push(Channel::Speed, 12.0, 36.0);
+        t.push(Channel::Gear, 0.0, 1.0);
+        t.push(Channel::Gear, 1.0, 2.0);
+        t.push(Channel::Coolant, 0.0, 50.0);
+        let ticks: Vec<_> = t.ticks(0.1, default_stale_after_s()).collect();
+        assert_eq!(ticks.len(), 121);
+        assert!((ticks[5].inputs.speed_mps - 5.0).abs() < 1e-9);
+        assert_eq!(ticks[5].inputs.gear, Some(1));
+        assert_eq!(ticks[10].inputs.gear, Some(2));
+        assert_eq!(ticks[50].inputs.coolant_c, Some(50.0));
+        assert_eq!(
+            ticks[100].inputs.coolant_c,
+            Some(50.0),
+            "10 s old is still fresh"
+        );
+        assert!(ticks[120].inputs.coolant_c.is_none(), "stale after 10 s");
+        assert!((ticks[120].ages_s[Channel::Coolant.index()].unwrap() - 12.0).abs() < 1e-6);
+        assert!(ticks[0].ages_s[Channel::Oil.index()].is_none());
+    }
+}

@@ -1,0 +1,11 @@
+//! Synthetic trips: drive cycles, scenarios, and the forward "truth" simulation that writes the
+//! canonical CSV a logger would record.
+
+pub mod cycles;
+pub mod rng;
+pub mod run;
+pub mod scenario;
+
+pub use cycles::Cycle;
+pub use run::{simulate, write_csv, EnergyLedger, SimRecord, SimResult};
+pub use scenario::Scenario;
