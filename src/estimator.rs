@@ -14,8 +14,9 @@ use crate::model::engine::{
     cold_fraction, enrichment, idle_speed_rad_s, max_power_w, viscosity_factor,
 };
 use crate::model::powertrain::{chain, ChainContext, ChainInputs, ChainOut};
-use crate::model::road_load::{road_load, RoadConditions, RoadLoad, G_MPS2};
+use crate::model::road_load::{drag_w, road_load, RoadConditions, RoadLoad, G_MPS2};
 use crate::model::thermal::{self, HeatRejected, HeatSources, ThermalState};
+use crate::model::torque_converter::Converter;
 use crate::model::{Effect, Vehicle, EFFECT_COUNT};
 
 /// Litres per US gallon.
@@ -161,6 +162,7 @@ pub struct Estimate {
 #[derive(Debug, Clone)]
 pub struct Estimator {
     vehicle: Vehicle,
+    converter: Converter,
     config: EstimatorConfig,
     started: bool,
     prev_speed_mps: f64,
@@ -182,6 +184,7 @@ impl Estimator {
     pub fn new(vehicle: &Vehicle, config: EstimatorConfig) -> Self {
         Estimator {
             vehicle: vehicle.clone(),
+            converter: Converter::new(&vehicle.torque_converter),
             config,
             started: false,
             prev_speed_mps: 0.0,
@@ -250,6 +253,7 @@ impl Estimator {
             self.start(x, ambient_c);
         }
         let v = &self.vehicle;
+        let conv = &self.converter;
         let fx = &v.effects;
         let dt = if dt.is_finite() && dt > 0.0 { dt } else { 0.1 };
         let v1 = if x.speed_mps.is_finite() {
@@ -383,6 +387,7 @@ impl Estimator {
                 gear,
                 locked: gear > 0 && locked_up(v, gear, mean_v, cold),
                 turbine_speed_rad_s: wt,
+                inv_turbine_speed: if wt > 0.0 { 1.0 / wt } else { 0.0 },
                 pedal_closed: x.pedal_pct.map_or(true, |p| p < 0.5),
                 engine_speed_override_rad_s: if observer {
                     x.engine_rpm.map(|r| r.max(0.0) * RAD_S_PER_RPM)
@@ -397,17 +402,18 @@ impl Estimator {
             accessories_w: acc_w,
             trans_oil_c: trans_c,
             visc_factor: visc,
-            enrich,
+            fuel_per_indicated: enrich / v.engine.indicated_efficiency,
             idle_rad_s: idle,
         };
-        let out = chain(v, &ctx, &base);
+        let out = chain(v, conv, &ctx, &base);
         let lhv = v.fuel.lhv_j_per_kg;
-        let gps = |o: &ChainOut| o.engine.fuel_w / lhv * 1000.0;
+        let gps_per_w = 1000.0 / lhv;
+        let gps = |o: &ChainOut| o.engine.fuel_w * gps_per_w;
         let fuel_gps = gps(&out);
 
         // Attribution: the fuel each active effect adds, by leaving it out of the same step.
         let mut effect_fuel_gps = [0.0; EFFECT_COUNT];
-        let road_without = |c: RoadConditions| road_load(&v.body, &c, v0, v1, dt).total_w();
+        let drag_at = |rho: f64, wind: f64| drag_w(&v.body, rho, mean_v, wind);
         for e in Effect::ALL {
             if !fx.enabled(e) {
                 continue;
@@ -415,29 +421,16 @@ impl Estimator {
             let mut xi = base;
             let mut ci = ctx;
             match e {
-                Effect::Grade => xi.wheel_w = road_without(RoadConditions { grade: 0.0, ..cond }),
+                Effect::Grade => xi.wheel_w = road.flat_total_w(&v.body, &cond),
                 Effect::AirDensity => {
-                    xi.wheel_w = road_without(RoadConditions {
-                        density_kg_m3: STANDARD_DENSITY_KG_M3,
-                        ..cond
-                    })
+                    xi.wheel_w = road.total_with_drag_w(drag_at(STANDARD_DENSITY_KG_M3, wind))
                 }
-                Effect::Wind => {
-                    xi.wheel_w = road_without(RoadConditions {
-                        headwind_mps: 0.0,
-                        ..cond
-                    })
-                }
-                Effect::VehicleMass => {
-                    xi.wheel_w = road_without(RoadConditions {
-                        mass_kg: mass_nominal,
-                        ..cond
-                    })
-                }
+                Effect::Wind => xi.wheel_w = road.total_with_drag_w(drag_at(rho, 0.0)),
+                Effect::VehicleMass => xi.wheel_w = road.total_at_mass_w(mass_nominal, &cond),
                 Effect::AirConditioning => xi.accessories_w = v.accessories.alternator_w,
                 Effect::EngineThermal => {
                     xi.visc_factor = hot_visc;
-                    xi.enrich = 1.0;
+                    xi.fuel_per_indicated = 1.0 / v.engine.indicated_efficiency;
                     xi.idle_rad_s = idle_hot;
                 }
                 Effect::TransmissionThermal => {
@@ -449,18 +442,17 @@ impl Estimator {
                     }
                 }
             }
-            effect_fuel_gps[e.index()] = fuel_gps - gps(&chain(v, &ci, &xi));
+            if xi != base || ci != ctx {
+                effect_fuel_gps[e.index()] = fuel_gps - gps(&chain(v, conv, &ci, &xi));
+            }
         }
         let band = fx.wind.band_kph / 3.6;
         let band_at = |w: f64| {
             let xi = ChainInputs {
-                wheel_w: road_without(RoadConditions {
-                    headwind_mps: wind + w,
-                    ..cond
-                }),
+                wheel_w: road.total_with_drag_w(drag_at(rho, wind + w)),
                 ..base
             };
-            gps(&chain(v, &ctx, &xi))
+            gps(&chain(v, conv, &ctx, &xi))
         };
         let wind_band_gps = (band_at(-band), band_at(band));
 

@@ -23,6 +23,7 @@ pub fn trans_cold_fraction(vehicle: &Vehicle, trans_oil_c: f64) -> f64 {
 
 /// Gearbox + transaxle efficiency η = c0 + c_ω·ω_in + c_T·|T_in| + c_g·g + c_θ·θ_oil,
 /// clamped to [min, max] (-).
+#[inline]
 pub fn gearbox_efficiency(
     g: &GearboxEfficiency,
     input_speed_rad_s: f64,
@@ -40,6 +41,7 @@ pub fn gearbox_efficiency(
 
 /// Power at the transmission input for a power P_out at the wheels (W), and the loss (W).
 /// Driving: P_in = P_out/η; overrun: P_in = P_out·η. The loss P_in − P_out is never negative.
+#[inline]
 pub fn gearbox_input_power(p_out_w: f64, efficiency: f64) -> (f64, f64) {
     let p_in = if p_out_w >= 0.0 {
         p_out_w / efficiency

@@ -22,6 +22,7 @@ pub fn viscosity_factor(e: &Engine, oil_c: f64) -> f64 {
 }
 
 /// Friction (plus pumping) power at engine speed ω (rad/s) with viscosity factor φ (W).
+#[inline]
 pub fn friction_power_w(e: &Engine, speed_rad_s: f64, visc_factor: f64) -> f64 {
     let n_krpm = speed_rad_s * 30.0 / std::f64::consts::PI / 1000.0;
     let fmep_bar = e.friction_scale
@@ -62,13 +63,15 @@ pub struct EngineOut {
     pub fuel_w: f64,
 }
 
-/// Engine on one step: brake power demand P_b (W) at speed ω (rad/s).
+/// Engine on one step: brake power demand P_b (W) at speed ω (rad/s); `fuel_per_indicated` is
+/// enrich/η_i, computed once per step.
+#[inline]
 pub fn engine(
     e: &Engine,
     brake_power_w: f64,
     speed_rad_s: f64,
     visc_factor: f64,
-    enrich: f64,
+    fuel_per_indicated: f64,
     pedal_closed: bool,
 ) -> EngineOut {
     let friction_w = friction_power_w(e, speed_rad_s, visc_factor);
@@ -84,7 +87,7 @@ pub fn engine(
         indicated_w,
         friction_w,
         brake_w: indicated_w - friction_w - brake_power_w,
-        fuel_w: indicated_w / e.indicated_efficiency * enrich,
+        fuel_w: indicated_w * fuel_per_indicated,
     }
 }
 

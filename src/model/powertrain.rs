@@ -8,7 +8,7 @@
 use crate::model::driveline::{gearbox_efficiency, gearbox_input_power};
 use crate::model::engine::{engine, EngineOut};
 use crate::model::params::Vehicle;
-use crate::model::torque_converter::{converter, ConverterOut};
+use crate::model::torque_converter::{Converter, ConverterOut};
 
 /// What the chain holds fixed across the evaluations of one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -19,6 +19,8 @@ pub struct ChainContext {
     pub locked: bool,
     /// Transmission input speed ω_t (rad/s).
     pub turbine_speed_rad_s: f64,
+    /// 1/ω_t, zero at standstill (s/rad).
+    pub inv_turbine_speed: f64,
     /// Pedal released (allows fuel cut-off on overrun).
     pub pedal_closed: bool,
     /// Measured engine speed used instead of the converter's (observer mode) (rad/s).
@@ -36,8 +38,8 @@ pub struct ChainInputs {
     pub trans_oil_c: f64,
     /// Friction viscosity factor (-).
     pub visc_factor: f64,
-    /// Enrichment multiplier (-).
-    pub enrich: f64,
+    /// Fuel power per indicated power, enrich/η_i (-).
+    pub fuel_per_indicated: f64,
     /// Idle speed (rad/s).
     pub idle_rad_s: f64,
 }
@@ -67,8 +69,9 @@ impl ChainOut {
 }
 
 /// Evaluates the chain for one step.
-pub fn chain(v: &Vehicle, ctx: &ChainContext, x: &ChainInputs) -> ChainOut {
-    let (eff, loss, conv) = if ctx.gear == 0 {
+#[inline]
+pub fn chain(v: &Vehicle, conv: &Converter, ctx: &ChainContext, x: &ChainInputs) -> ChainOut {
+    let (eff, loss, out) = if ctx.gear == 0 {
         // Neutral: the engine idles against its accessories; the brakes take the wheels.
         let c = ConverterOut {
             pump_speed_rad_s: x.idle_rad_s,
@@ -79,32 +82,36 @@ pub fn chain(v: &Vehicle, ctx: &ChainContext, x: &ChainInputs) -> ChainOut {
         (1.0, 0.0, c)
     } else {
         let wt = ctx.turbine_speed_rad_s;
-        let torque = if wt > 1.0 { x.wheel_w / wt } else { 0.0 };
+        let torque = if wt > 1.0 {
+            x.wheel_w * ctx.inv_turbine_speed
+        } else {
+            0.0
+        };
         let eff = gearbox_efficiency(&v.gearbox, wt, torque, ctx.gear, x.trans_oil_c);
         let (p_in, loss) = gearbox_input_power(x.wheel_w, eff);
         (
             eff,
             loss,
-            converter(&v.torque_converter, wt, p_in, ctx.locked, x.idle_rad_s),
+            conv.run(wt, ctx.inv_turbine_speed, p_in, ctx.locked, x.idle_rad_s),
         )
     };
     let speed = ctx
         .engine_speed_override_rad_s
-        .unwrap_or(conv.pump_speed_rad_s);
-    let brake_w = conv.pump_power_w + x.accessories_w;
+        .unwrap_or(out.pump_speed_rad_s);
+    let brake_w = out.pump_power_w + x.accessories_w;
     let e = engine(
         &v.engine,
         brake_w,
         speed,
         x.visc_factor,
-        x.enrich,
+        x.fuel_per_indicated,
         ctx.pedal_closed,
     );
     ChainOut {
         engine_speed_rad_s: speed,
         gearbox_efficiency: eff,
         gearbox_loss_w: loss,
-        converter: conv,
+        converter: out,
         brake_w,
         engine: e,
     }

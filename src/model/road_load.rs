@@ -56,46 +56,69 @@ pub struct RoadConditions {
     pub g_mps2: f64,
 }
 
+/// Aerodynamic drag power at mean speed v̄ with head wind v_w (W):
+/// ½·ρ·Cd·A·(v̄ + v_w)·|v̄ + v_w|·v̄, or C·(ρ/ρ_ref)·(v̄ + v_w)·|v̄ + v_w|·v̄ from coast-down.
+pub fn drag_w(body: &Body, density_kg_m3: f64, mean_speed_mps: f64, headwind_mps: f64) -> f64 {
+    let air = mean_speed_mps + headwind_mps;
+    let k = match &body.coastdown {
+        None => 0.5 * density_kg_m3 * body.drag_coefficient * body.frontal_area_m2,
+        Some(cd) => cd.c_n_s2_per_m2 * (density_kg_m3 / cd.reference_density_kg_m3),
+    };
+    k * air * air.abs() * mean_speed_mps
+}
+
+/// Rolling-resistance force per unit of cos θ at mean speed v̄ (N): m·g·Crr, or A + B·v̄ from
+/// coast-down (A only while moving).
+fn rolling_force_n(body: &Body, mass_kg: f64, g_mps2: f64, mean_speed_mps: f64) -> f64 {
+    match &body.coastdown {
+        None => mass_kg * g_mps2 * body.rolling_resistance,
+        Some(cd) => {
+            let moving = if mean_speed_mps > 0.0 { 1.0 } else { 0.0 };
+            cd.a_n * moving + cd.b_n_s_per_m * mean_speed_mps
+        }
+    }
+}
+
 /// Road load of one step from speeds v₀, v₁ (m/s) over dt (s).
 pub fn road_load(body: &Body, c: &RoadConditions, v0: f64, v1: f64, dt: f64) -> RoadLoad {
     let v = 0.5 * (v0 + v1);
-    let theta = c.grade.atan();
-    let (sin_t, cos_t) = theta.sin_cos();
+    // θ = atan(grade): cos θ = 1/√(1 + grade²), sin θ = grade·cos θ.
+    let cos_t = 1.0 / (1.0 + c.grade * c.grade).sqrt();
+    let sin_t = c.grade * cos_t;
     let accel_w = c.mass_kg * (v1 * v1 - v0 * v0) / (2.0 * dt);
     let r = body.wheel_radius_m;
     let wheel_inertia_w =
         0.5 * body.wheel_inertia_kg_m2 * ((v1 / r).powi(2) - (v0 / r).powi(2)) / dt;
-    let ascent_w = c.mass_kg * c.g_mps2 * sin_t * v;
-    let air = v + c.headwind_mps;
-    let (rolling_w, drag_w) = match &body.coastdown {
-        None => (
-            c.mass_kg * c.g_mps2 * body.rolling_resistance * cos_t * v,
-            0.5 * c.density_kg_m3
-                * body.drag_coefficient
-                * body.frontal_area_m2
-                * air
-                * air.abs()
-                * v,
-        ),
-        Some(cd) => {
-            let moving = if v > 0.0 { 1.0 } else { 0.0 };
-            (
-                (cd.a_n * moving + cd.b_n_s_per_m * v) * cos_t * v,
-                cd.c_n_s2_per_m2
-                    * (c.density_kg_m3 / cd.reference_density_kg_m3)
-                    * air
-                    * air.abs()
-                    * v,
-            )
-        }
-    };
     RoadLoad {
         mean_speed_mps: v,
         accel_w,
         wheel_inertia_w,
-        rolling_w,
-        ascent_w,
-        drag_w,
+        rolling_w: rolling_force_n(body, c.mass_kg, c.g_mps2, v) * cos_t * v,
+        ascent_w: c.mass_kg * c.g_mps2 * sin_t * v,
+        drag_w: drag_w(body, c.density_kg_m3, v, c.headwind_mps),
+    }
+}
+
+impl RoadLoad {
+    /// The same step on a flat road: no ascent, rolling with cos θ = 1 (W).
+    pub fn flat_total_w(&self, body: &Body, c: &RoadConditions) -> f64 {
+        let v = self.mean_speed_mps;
+        self.accel_w
+            + self.wheel_inertia_w
+            + self.drag_w
+            + rolling_force_n(body, c.mass_kg, c.g_mps2, v) * v
+    }
+
+    /// The same step with the mass-dependent terms at another mass (W). Coast-down rolling
+    /// resistance is measured at the test mass and scales with it too.
+    pub fn total_at_mass_w(&self, mass_kg: f64, c: &RoadConditions) -> f64 {
+        let k = mass_kg / c.mass_kg;
+        (self.accel_w + self.rolling_w + self.ascent_w) * k + self.wheel_inertia_w + self.drag_w
+    }
+
+    /// The same step with another drag term (W).
+    pub fn total_with_drag_w(&self, drag_w: f64) -> f64 {
+        self.total_w() - self.drag_w + drag_w
     }
 }
 

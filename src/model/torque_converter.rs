@@ -2,7 +2,8 @@
 //!
 //! Unlocked and driving, with speed ratio SR = ω_t/ω_p, the torque ratio falls linearly from
 //! stall to the coupling point, TR = TR_s − (TR_s − 1)·SR/SR_c for SR < SR_c, else 1, and the
-//! pump absorbs T_p = T_t/TR at a speed ω_p = max(ω_t/SR_c, K·√T_p, ω_idle). Efficiency TR·SR
+//! pump absorbs T_p = T_t/TR at a speed ω_p = max(ω_t/SR_c, K·√T_p, ω_idle), solved in closed
+//! form. Efficiency TR·SR
 //! stays below one, so the loss T_p·ω_p − T_t·ω_t is never negative. On overrun the wheels drive
 //! the engine at ω_p = max(SR_o·ω_t, ω_idle); at standstill or creeping with the engine at idle
 //! the pump absorbs the creep torque T_p = (ω_p/K)²·(1 − SR/SR_c), all of it lost as heat.
@@ -22,11 +23,111 @@ pub struct ConverterOut {
     pub brake_w: f64,
 }
 
-fn torque_ratio(tc: &TorqueConverter, sr: f64) -> f64 {
-    if sr < tc.coupling_speed_ratio {
-        tc.stall_torque_ratio - (tc.stall_torque_ratio - 1.0) * sr / tc.coupling_speed_ratio
-    } else {
-        1.0
+/// The converter's constants, derived once from its parameters so that the 100 ms step does
+/// no division by a parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Converter {
+    /// TR_s (-).
+    a: f64,
+    /// (TR_s − 1)/SR_c (-).
+    b: f64,
+    /// 1/(2·TR_s).
+    inv_2a: f64,
+    /// K² ((rad/s)²/(N·m)).
+    k2: f64,
+    /// 1/K².
+    inv_k2: f64,
+    /// SR_c and 1/SR_c.
+    coupling: f64,
+    inv_coupling: f64,
+    /// SR_o.
+    overrun: f64,
+}
+
+impl Converter {
+    /// Constants of a converter.
+    pub fn new(tc: &TorqueConverter) -> Self {
+        let a = tc.stall_torque_ratio;
+        Converter {
+            a,
+            b: (a - 1.0) / tc.coupling_speed_ratio,
+            inv_2a: 0.5 / a,
+            k2: tc.k_factor * tc.k_factor,
+            inv_k2: 1.0 / (tc.k_factor * tc.k_factor),
+            coupling: tc.coupling_speed_ratio,
+            inv_coupling: 1.0 / tc.coupling_speed_ratio,
+            overrun: tc.overrun_speed_ratio,
+        }
+    }
+
+    /// TR(SR) = TR_s − (TR_s − 1)·SR/SR_c below the coupling point, else 1.
+    fn torque_ratio(&self, sr: f64) -> f64 {
+        if sr < self.coupling {
+            self.a - self.b * sr
+        } else {
+            1.0
+        }
+    }
+
+    /// The converter on one step, from the turbine speed ω_t (rad/s), its inverse (1/ω_t, zero
+    /// at standstill) and the turbine power P_t (W).
+    #[inline]
+    pub fn run(
+        &self,
+        turbine_speed_rad_s: f64,
+        inv_turbine_speed: f64,
+        turbine_power_w: f64,
+        locked: bool,
+        idle_rad_s: f64,
+    ) -> ConverterOut {
+        let wt = turbine_speed_rad_s.max(0.0);
+        if locked && wt >= idle_rad_s {
+            return ConverterOut {
+                pump_speed_rad_s: wt,
+                pump_power_w: turbine_power_w,
+                loss_w: 0.0,
+                brake_w: 0.0,
+            };
+        }
+        if turbine_power_w > 0.0 && wt > 0.0 {
+            let tt = turbine_power_w * inv_turbine_speed;
+            // Below the coupling point TR = a − b·SR with SR = ω_t/ω_p, and the pump runs at
+            // its capacity, ω_p² = K²·T_t/TR. Together: a·ω_p² − b·ω_t·ω_p − K²·T_t = 0, solved
+            // in closed form (no iteration in the 100 ms step).
+            let bw = self.b * wt;
+            let w_capacity = (bw + (bw * bw + 4.0 * self.a * self.k2 * tt).sqrt()) * self.inv_2a;
+            let w_coupling = wt * self.inv_coupling;
+            let wp = w_capacity.max(w_coupling).max(idle_rad_s);
+            let tp = tt / self.torque_ratio(wt / wp);
+            let pump = tp * wp;
+            return ConverterOut {
+                pump_speed_rad_s: wp,
+                pump_power_w: pump,
+                loss_w: (pump - turbine_power_w).max(0.0),
+                brake_w: 0.0,
+            };
+        }
+        // Overrun, creep or standstill.
+        let wp = (self.overrun * wt).max(idle_rad_s);
+        if wp < wt && wt > 0.0 {
+            // The wheels drive the engine through the fluid: T_p = T_t, loss T_t·(ω_p − ω_t) ≥ 0.
+            let pump = turbine_power_w * inv_turbine_speed * wp;
+            return ConverterOut {
+                pump_speed_rad_s: wp,
+                pump_power_w: pump,
+                loss_w: pump - turbine_power_w,
+                brake_w: 0.0,
+            };
+        }
+        let sr = (wt / wp).min(1.0);
+        let creep_nm = wp * wp * self.inv_k2 * (1.0 - sr * self.inv_coupling).max(0.0);
+        let creep_w = creep_nm * wp;
+        ConverterOut {
+            pump_speed_rad_s: wp,
+            pump_power_w: creep_w + turbine_power_w.max(0.0),
+            loss_w: creep_w,
+            brake_w: -turbine_power_w.min(0.0),
+        }
     }
 }
 
@@ -38,60 +139,18 @@ pub fn converter(
     locked: bool,
     idle_rad_s: f64,
 ) -> ConverterOut {
-    let wt = turbine_speed_rad_s.max(0.0);
-    if locked && wt >= idle_rad_s {
-        return ConverterOut {
-            pump_speed_rad_s: wt,
-            pump_power_w: turbine_power_w,
-            loss_w: 0.0,
-            brake_w: 0.0,
-        };
-    }
-    if turbine_power_w > 0.0 && wt > 0.0 {
-        let tt = turbine_power_w / wt;
-        let mut tp = tt;
-        let mut wp = (wt / tc.coupling_speed_ratio)
-            .max(tc.k_factor * tp.sqrt())
-            .max(idle_rad_s);
-        for _ in 0..3 {
-            let tr = torque_ratio(tc, (wt / wp).min(1.0));
-            tp = tt / tr;
-            wp = (wt / tc.coupling_speed_ratio)
-                .max(tc.k_factor * tp.sqrt())
-                .max(idle_rad_s);
-        }
-        let tr = torque_ratio(tc, (wt / wp).min(1.0));
-        tp = tt / tr;
-        let pump = tp * wp;
-        return ConverterOut {
-            pump_speed_rad_s: wp,
-            pump_power_w: pump,
-            loss_w: (pump - turbine_power_w).max(0.0),
-            brake_w: 0.0,
-        };
-    }
-    // Overrun, creep or standstill.
-    let wp = (tc.overrun_speed_ratio * wt).max(idle_rad_s);
-    if wp < wt && wt > 0.0 {
-        // The wheels drive the engine through the fluid: T_p = T_t, loss T_t·(ω_p − ω_t) ≥ 0.
-        let tt = turbine_power_w / wt;
-        let pump = tt * wp;
-        return ConverterOut {
-            pump_speed_rad_s: wp,
-            pump_power_w: pump,
-            loss_w: pump - turbine_power_w,
-            brake_w: 0.0,
-        };
-    }
-    let sr = (wt / wp).min(1.0);
-    let creep_nm = (wp / tc.k_factor).powi(2) * (1.0 - sr / tc.coupling_speed_ratio).max(0.0);
-    let pump = creep_nm * wp;
-    ConverterOut {
-        pump_speed_rad_s: wp,
-        pump_power_w: pump,
-        loss_w: pump,
-        brake_w: -turbine_power_w.min(0.0),
-    }
+    let inv = if turbine_speed_rad_s > 0.0 {
+        1.0 / turbine_speed_rad_s
+    } else {
+        0.0
+    };
+    Converter::new(tc).run(
+        turbine_speed_rad_s,
+        inv,
+        turbine_power_w,
+        locked,
+        idle_rad_s,
+    )
 }
 
 #[cfg(test)]
@@ -122,6 +181,19 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn capacity_point_is_consistent() {
+        // Where the capacity binds, ω_p = K·√(T_t/TR(ω_t/ω_p)) holds exactly.
+        let c = tc();
+        let o = converter(&c, 40.0, 20_000.0, false, 73.0);
+        let tt = 20_000.0 / 40.0;
+        let tr = Converter::new(&c).torque_ratio(40.0 / o.pump_speed_rad_s);
+        assert!(
+            (o.pump_speed_rad_s - c.k_factor * (tt / tr).sqrt()).abs() < 1e-9,
+            "{o:?}"
+        );
     }
 
     #[test]

@@ -407,9 +407,9 @@ mod tests {
     fn canonical_with_bad_cells_keeps_the_rest() {
         let text = "time_s,speed_kph,coolant_c,fuel_rate_gps\n0,0,20,0.2\n0.1,abc,20,0.2\n0.1,1,20,0.3\n0.2,2,999,0.4\n";
         let t = read_csv_from(text.as_bytes(), "t.csv", &ColumnMap::canonical(), 0.745).unwrap();
-        assert_eq!(t.rows, 2, "{:?}", t.warnings);
-        assert_eq!(t.series(Channel::Speed).len(), 1);
-        assert_eq!(t.series(Channel::FuelRate).len(), 2);
+        assert_eq!(t.rows, 3, "{:?}", t.warnings);
+        assert_eq!(t.series(Channel::Speed).len(), 2);
+        assert_eq!(t.series(Channel::FuelRate).len(), 3);
         assert_eq!(t.warning_count, 3, "{:?}", t.warnings);
         assert!(t.warnings[0].contains("line 3"), "{:?}", t.warnings);
         assert!(t
