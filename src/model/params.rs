@@ -579,3 +579,101 @@ impl Vehicle {
         Ok(())
     }
 }
+
+impl Vehicle {
+    /// A numeric parameter by its dotted path as in the vehicle file
+    /// (`engine.indicated_efficiency`, `effects.wind.headwind_kph`, `driveline.gear_ratios.2`).
+    /// Fitting code (calibrate, diagnose) names parameters this way; it is not used per step.
+    pub fn param(&self, path: &str) -> Option<f64> {
+        let value = toml::Value::try_from(self).ok()?;
+        let mut node = &value;
+        for key in path.split('.') {
+            node = match node {
+                toml::Value::Table(t) => t.get(key)?,
+                toml::Value::Array(a) => a.get(key.parse::<usize>().ok()?)?,
+                _ => return None,
+            };
+        }
+        match node {
+            toml::Value::Float(f) => Some(*f),
+            toml::Value::Integer(i) => Some(*i as f64),
+            _ => None,
+        }
+    }
+
+    /// Sets a numeric parameter by its dotted path and validates the result; the error names
+    /// the path.
+    pub fn set_param(&mut self, path: &str, value: f64) -> Result<(), ParamError> {
+        let bad = |why: &str| ParamError::Range {
+            path: "(parameter)".to_string(),
+            key: path.to_string(),
+            value: format!("{value}"),
+            why: why.to_string(),
+        };
+        let mut root = toml::Value::try_from(&*self).map_err(|e| bad(&e.to_string()))?;
+        let mut node = &mut root;
+        let keys: Vec<&str> = path.split('.').collect();
+        for (i, key) in keys.iter().enumerate() {
+            let last = i + 1 == keys.len();
+            let next = match node {
+                toml::Value::Table(t) => {
+                    if last && !t.contains_key(*key) && path.ends_with("start_c") {
+                        // Optional start temperatures may be absent from the file.
+                        t.insert(key.to_string(), toml::Value::Float(value));
+                    }
+                    t.get_mut(*key)
+                }
+                toml::Value::Array(a) => key.parse::<usize>().ok().and_then(|k| a.get_mut(k)),
+                _ => None,
+            };
+            node = next.ok_or_else(|| bad("no such parameter in the vehicle file"))?;
+        }
+        match node {
+            toml::Value::Float(f) => *f = value,
+            toml::Value::Integer(i) => *i = value.round() as i64,
+            _ => return Err(bad("not a numeric parameter")),
+        }
+        let v: Vehicle = root
+            .try_into()
+            .map_err(|e: toml::de::Error| bad(&e.to_string()))?;
+        v.validate("(parameter)")?;
+        *self = v;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fusion() -> Vehicle {
+        Vehicle::from_toml(
+            include_str!("../../config/vehicles/ford-fusion-2011.toml"),
+            "fusion",
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn params_by_path() {
+        let mut v = fusion();
+        assert_eq!(v.param("body.mass_kg"), Some(1644.27));
+        assert_eq!(v.param("driveline.gear_ratios.5"), Some(0.75));
+        assert_eq!(v.param("nope.x"), None);
+        v.set_param("effects.vehicle_mass.payload_kg", 250.0)
+            .unwrap();
+        assert_eq!(v.effects.vehicle_mass.payload_kg, 250.0);
+        v.set_param("effects.engine_thermal.start_c", -7.0).unwrap();
+        assert_eq!(v.effects.engine_thermal.start_c, Some(-7.0));
+        let e = v.set_param("engine.indicated_efficiency", 1.5).unwrap_err();
+        assert!(e.to_string().contains("engine.indicated_efficiency"), "{e}");
+        assert!(v.set_param("engine.nope", 1.0).is_err());
+    }
+
+    #[test]
+    fn round_trips_through_toml() {
+        let v = fusion();
+        let again = Vehicle::from_toml(&v.to_toml(), "again").unwrap();
+        assert_eq!(v, again);
+    }
+}
