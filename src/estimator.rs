@@ -388,7 +388,7 @@ impl Estimator {
                 locked: gear > 0 && locked_up(v, gear, mean_v, cold),
                 turbine_speed_rad_s: wt,
                 inv_turbine_speed: if wt > 0.0 { 1.0 / wt } else { 0.0 },
-                pedal_closed: x.pedal_pct.map_or(true, |p| p < 0.5),
+                pedal_closed: x.pedal_pct.is_none_or(|p| p < 0.5),
                 engine_speed_override_rad_s: if observer {
                     x.engine_rpm.map(|r| r.max(0.0) * RAD_S_PER_RPM)
                 } else {

@@ -20,6 +20,10 @@ pub enum Command {
     Replay(ReplayArgs),
     /// Make a synthetic trip: the model run forward as the "truth" vehicle.
     Simulate(SimulateArgs),
+    /// Find where model and measurement disagree, name the missing effect, add it.
+    Diagnose(crate::cli::diagnose::DiagnoseArgs),
+    /// Decoded signals of a candump log, line for line as `cantools decode` prints them.
+    Decode(crate::cli::decode::DecodeArgs),
     /// The whole story on bundled data: no arguments, no files, no CAN hardware.
     Demo,
 }

@@ -2,7 +2,9 @@
 //! [`run`].
 
 pub mod args;
+pub mod decode;
 pub mod demo;
+pub mod diagnose;
 pub mod replay;
 pub mod resolve;
 pub mod simulate;
@@ -14,6 +16,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Replay(a) => replay::run(&a),
         Command::Simulate(a) => simulate::run(&a),
+        Command::Diagnose(a) => diagnose::run(&a),
+        Command::Decode(a) => decode::run(&a),
         Command::Demo => demo::run(),
     }
 }

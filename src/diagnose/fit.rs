@@ -1,0 +1,213 @@
+//! Fitting effect parameters through the full model.
+//!
+//! A candidate's signature is the change of the predicted fuel rate per unit of its parameter,
+//! by finite differences through the whole model (thermal states, shifts and all), not a raw
+//! regressor. One parameter is found by a coarse search over its physical range and then
+//! Gauss–Newton steps on the signature, bounded; several are refitted jointly by a bounded
+//! Levenberg–Marquardt on the same finite-difference Jacobian (nalgebra).
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::diagnose::candidates::Candidate;
+use crate::diagnose::dataset::Dataset;
+use crate::diagnose::stats::{bic_drop, effective_n, lag1_autocorrelation, ss};
+use crate::model::Vehicle;
+
+/// Result of fitting one candidate on top of a vehicle.
+#[derive(Debug, Clone)]
+pub struct CandidateFit {
+    pub candidate: Candidate,
+    /// Fitted parameter (1 for a switch).
+    pub value: f64,
+    /// The optimum lies on a physical bound: the data wants more than physics allows.
+    pub at_bound: bool,
+    /// Residual sum of squares before and after (g²/s²).
+    pub rss_before: f64,
+    pub rss_after: f64,
+    /// Residual after the fit (flattened, measured steps only).
+    pub residual: Vec<f64>,
+    /// The effect's contribution at the fit, predicted(with) − predicted(without) (g/s).
+    pub contribution: Vec<f64>,
+    /// Drop in BIC with the autocorrelation-corrected sample size.
+    pub bic_drop: f64,
+    /// Effective sample size used.
+    pub n_eff: f64,
+    /// Cross-validated share of the residual sum of squares explained over contiguous blocks.
+    pub cv_gain: f64,
+    /// The amplitude fitted on each held-out fold agrees in sign with the whole fit.
+    pub cv_consistent: bool,
+}
+
+/// Folds of the block cross-validation: each trip is cut into this many contiguous blocks and
+/// fold j holds block j of every trip.
+pub const CV_FOLDS: usize = 5;
+
+/// Fits one candidate on top of `base` whose residual is `r0`.
+pub fn fit_candidate(data: &Dataset, base: &Vehicle, r0: &[f64], c: &Candidate) -> CandidateFit {
+    let off = data.flatten(&data.predict(&c.remove(base)));
+    let eval = |x: f64| {
+        let p = data.flatten(&data.predict(&c.apply(base, x)));
+        let r: Vec<f64> = r0.iter().zip(&p).zip(&off).map(|((r, p), o)| r - (p - o)).collect();
+        (ss(&r), r, p)
+    };
+    let mut best_x = c.grid[0];
+    let (mut best_rss, mut best_r, mut best_p) = eval(best_x);
+    for &x in &c.grid[1..] {
+        let (s, r, p) = eval(x);
+        if s < best_rss {
+            (best_x, best_rss, best_r, best_p) = (x, s, r, p);
+        }
+    }
+    if c.param.is_some() {
+        // Gauss–Newton on the finite-difference signature, bounded.
+        for _ in 0..6 {
+            let h = if best_x + c.step <= c.hi { c.step } else { -c.step };
+            let (_, _, p_h) = eval(best_x + h);
+            let sig: Vec<f64> = p_h.iter().zip(&best_p).map(|(a, b)| (a - b) / h).collect();
+            let den = ss(&sig);
+            if den <= 0.0 {
+                break;
+            }
+            let num: f64 = sig.iter().zip(&best_r).map(|(s, r)| s * r).sum();
+            let next = (best_x + num / den).clamp(c.lo, c.hi);
+            if (next - best_x).abs() < 0.01 * c.step {
+                break;
+            }
+            let (s, r, p) = eval(next);
+            if s >= best_rss {
+                // Halve towards the better point once, then stop.
+                let mid = 0.5 * (best_x + next);
+                let (s2, r2, p2) = eval(mid);
+                if s2 < best_rss {
+                    (best_x, best_rss, best_r, best_p) = (mid, s2, r2, p2);
+                }
+                break;
+            }
+            (best_x, best_rss, best_r, best_p) = (next, s, r, p);
+        }
+    }
+    let contribution: Vec<f64> = best_p.iter().zip(&off).map(|(p, o)| p - o).collect();
+    let rss0 = ss(r0);
+    let rho = lag1_autocorrelation(&best_r);
+    let n_eff = effective_n(best_r.len(), rho);
+    let (cv_gain, cv_consistent) = block_cv(data, r0, &contribution);
+    let span = c.hi - c.lo;
+    let at_bound = c.param.is_some() && ((best_x - c.lo) < 1e-3 * span || (c.hi - best_x) < 1e-3 * span);
+    CandidateFit {
+        candidate: c.clone(),
+        value: best_x,
+        at_bound,
+        rss_before: rss0,
+        rss_after: best_rss,
+        residual: best_r,
+        contribution,
+        bic_drop: bic_drop(rss0, best_rss, 1, n_eff),
+        n_eff,
+        cv_gain,
+        cv_consistent,
+    }
+}
+
+/// Block cross-validation of an effect's shape d(t): on each fold, fit its amplitude on the
+/// other folds and predict the held-out blocks. Returns the share of Σr₀² it explains out of
+/// sample, and whether every fold's amplitude has the sign of the whole fit.
+pub fn block_cv(data: &Dataset, r0: &[f64], d: &[f64]) -> (f64, bool) {
+    let bounds = data.bounds();
+    let fold_of = |i: usize| {
+        let t = bounds.partition_point(|&b| b <= i) - 1;
+        let (a, b) = (bounds[t], bounds[t + 1]);
+        ((i - a) * CV_FOLDS / (b - a).max(1)).min(CV_FOLDS - 1)
+    };
+    let folds: Vec<usize> = (0..r0.len()).map(fold_of).collect();
+    let mut num = [0.0; CV_FOLDS];
+    let mut den = [0.0; CV_FOLDS];
+    for i in 0..r0.len() {
+        num[folds[i]] += d[i] * r0[i];
+        den[folds[i]] += d[i] * d[i];
+    }
+    let (tn, td): (f64, f64) = (num.iter().sum(), den.iter().sum());
+    if td <= 0.0 {
+        return (0.0, false);
+    }
+    let whole = tn / td;
+    let mut consistent = true;
+    let amp: Vec<f64> = (0..CV_FOLDS)
+        .map(|f| {
+            let (n, dd) = (tn - num[f], td - den[f]);
+            let a = if dd > 0.0 { n / dd } else { 0.0 };
+            if a * whole <= 0.0 {
+                consistent = false;
+            }
+            a
+        })
+        .collect();
+    let mut rss_cv = 0.0;
+    for i in 0..r0.len() {
+        rss_cv += (r0[i] - amp[folds[i]] * d[i]).powi(2);
+    }
+    (1.0 - rss_cv / ss(r0).max(1e-300), consistent)
+}
+
+/// Joint bounded Levenberg–Marquardt refit of the parameters of `cands` (all switched on in
+/// `vehicle`), against the measured fuel rate. Returns the refitted vehicle and its residual.
+pub fn refit(data: &Dataset, vehicle: &Vehicle, cands: &[Candidate]) -> (Vehicle, Vec<f64>) {
+    let params: Vec<&Candidate> = cands.iter().filter(|c| c.param.is_some()).collect();
+    let residual_of = |v: &Vehicle| data.residuals(&data.predict(v));
+    let mut v = vehicle.clone();
+    let mut r = residual_of(&v);
+    if params.is_empty() {
+        return (v, r);
+    }
+    let value = |v: &Vehicle, c: &Candidate| v.param(c.param.unwrap_or_default()).unwrap_or(c.lo);
+    let set = |v: &Vehicle, xs: &[f64]| {
+        let mut out = v.clone();
+        for (c, x) in params.iter().zip(xs) {
+            out = c.apply(&out, *x);
+        }
+        out
+    };
+    let mut x: Vec<f64> = params.iter().map(|c| value(&v, c)).collect();
+    let mut lambda = 1e-3;
+    let mut rss = ss(&r);
+    for _ in 0..6 {
+        // Jacobian of the prediction (= −Jacobian of the residual) by forward differences.
+        let n = r.len();
+        let mut j = DMatrix::<f64>::zeros(n, params.len());
+        for (k, c) in params.iter().enumerate() {
+            let mut xh = x.clone();
+            let h = if x[k] + c.step <= c.hi { c.step } else { -c.step };
+            xh[k] += h;
+            let rh = residual_of(&set(&v, &xh));
+            for i in 0..n {
+                j[(i, k)] = (r[i] - rh[i]) / h;
+            }
+        }
+        let jt = j.transpose();
+        let jtj = &jt * &j;
+        let g = &jt * DVector::from_column_slice(&r);
+        let mut improved = false;
+        for _ in 0..4 {
+            let mut a = jtj.clone();
+            for k in 0..params.len() {
+                a[(k, k)] *= 1.0 + lambda;
+                a[(k, k)] += 1e-12;
+            }
+            let Some(step) = a.lu().solve(&g) else { break };
+            let xn: Vec<f64> = params.iter().enumerate().map(|(k, c)| (x[k] + step[k]).clamp(c.lo, c.hi)).collect();
+            let vn = set(&v, &xn);
+            let rn = residual_of(&vn);
+            let sn = ss(&rn);
+            if sn < rss {
+                (x, v, r, rss) = (xn, vn, rn, sn);
+                lambda = (lambda / 10.0).max(1e-9);
+                improved = true;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    (v, r)
+}

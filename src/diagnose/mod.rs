@@ -1,0 +1,412 @@
+//! The discrepancy workflow: find where model and measurement disagree, name the missing
+//! effect, add it, refit, and show the gap shrink; repeat until nothing more clears the tests.
+//!
+//! 1. Run the model with the effects now on; residual r(t) = measured − predicted.
+//! 2. Where: stretches of large, persistent residual and what was going on there.
+//! 3. Why: for every effect that is off, its signature through the full model, its parameter
+//!    fitted within physical bounds, scored by the drop in BIC (sample size corrected for the
+//!    residual's autocorrelation) and by cross-validation over contiguous time blocks.
+//! 4. Name the best candidate only if it clears both; report candidates whose contributions the
+//!    data cannot tell apart as ambiguous instead of guessing.
+//! 5. Add it, refit everything added so far jointly, rerun, record the gap before and after.
+//! 6. At the end say whether what remains is noise or unexplained, and hand back the vehicle
+//!    with what was found switched on.
+
+pub mod candidates;
+pub mod dataset;
+pub mod fit;
+pub mod html;
+pub mod stats;
+pub mod stretches;
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use crate::model::{Effect, Vehicle};
+use candidates::Candidate;
+use dataset::{Dataset, Prediction};
+use fit::{fit_candidate, refit, CandidateFit};
+use stats::{correlation, moving_average, noise_floor, rms, ss};
+use stretches::Stretch;
+
+/// Thresholds of the tests.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// Smallest BIC drop that names an effect (10 is "very strong" evidence).
+    pub min_bic_drop: f64,
+    /// Smallest cross-validated share of the residual sum of squares an effect must explain.
+    pub min_cv_gain: f64,
+    /// Correlation of two candidates' contributions above which they may be indistinguishable.
+    pub ambiguity_correlation: f64,
+    /// Most effects added.
+    pub max_added: usize,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            min_bic_drop: 10.0,
+            min_cv_gain: 0.01,
+            ambiguity_correlation: 0.95,
+            max_added: 7,
+        }
+    }
+}
+
+/// One effect the workflow added (fixed field names).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Added {
+    pub effect: String,
+    /// Fitted parameters after the joint refit, by name.
+    pub parameters: BTreeMap<String, f64>,
+    pub rmse_before_gps: f64,
+    pub rmse_after_gps: f64,
+    /// RMS over trips of the trip fuel error after adding it (%).
+    pub fuel_error_pct_after: f64,
+    pub bic_drop: f64,
+    pub cv_gain: f64,
+}
+
+/// How a candidate scored in one round.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Scored {
+    pub effect: String,
+    pub parameter: Option<String>,
+    pub value: f64,
+    pub unit: String,
+    pub rmse_after_gps: f64,
+    pub bic_drop: f64,
+    pub n_eff: f64,
+    pub cv_gain: f64,
+    pub verdict: String,
+}
+
+/// One round of the search.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Round {
+    pub rmse_gps: f64,
+    pub candidates: Vec<Scored>,
+    pub named: Option<String>,
+}
+
+/// A rung of the error ladder: the model after some effects were added.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Rung {
+    pub label: String,
+    pub rmse_gps: f64,
+    /// RMS over trips of the trip fuel error (%).
+    pub rms_fuel_error_pct: f64,
+    /// Fuel error over all trips together (%).
+    pub total_fuel_error_pct: f64,
+}
+
+/// The diagnosis (the first five fields are fixed names other tools read).
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    pub baseline_rmse_gps: f64,
+    pub final_rmse_gps: f64,
+    pub added: Vec<Added>,
+    pub unexplained: bool,
+    pub ambiguous: Vec<Vec<String>>,
+    /// Why the ambiguous groups could not be told apart.
+    pub ambiguity_notes: Vec<String>,
+    /// Effects switched on at the start.
+    pub started_with: Vec<String>,
+    /// High-frequency noise floor of the final residual (g/s).
+    pub noise_floor_gps: f64,
+    /// Noise or unexplained, in words.
+    pub verdict: String,
+    pub ladder: Vec<Rung>,
+    pub rounds: Vec<Round>,
+    pub stretches_before: Vec<Stretch>,
+    pub stretches_after: Vec<Stretch>,
+    pub trips: usize,
+    pub steps: usize,
+    #[serde(skip)]
+    pub plots: Plots,
+}
+
+/// Series kept for the HTML report, at 1 Hz.
+#[derive(Debug, Clone, Default)]
+pub struct Plots {
+    pub trip: String,
+    pub time_s: Vec<f64>,
+    pub measured: Vec<f64>,
+    pub before: Vec<f64>,
+    pub after: Vec<f64>,
+    /// First round: residual and each candidate's fitted contribution.
+    pub residual0: Vec<f64>,
+    pub signatures: Vec<(String, Vec<f64>)>,
+}
+
+/// Per-trip and total fuel error of a prediction (%).
+fn fuel_errors(data: &Dataset, p: &Prediction) -> (f64, f64) {
+    let (mut sq, mut n, mut tm, mut tp) = (0.0, 0.0, 0.0, 0.0);
+    for (trip, pred) in data.trips.iter().zip(p) {
+        let (mut m, mut q) = (0.0, 0.0);
+        for (a, b) in trip.measured_gps.iter().zip(pred) {
+            if a.is_finite() {
+                m += a;
+                q += b;
+            }
+        }
+        if m > 0.0 {
+            sq += (100.0 * (q - m) / m).powi(2);
+            n += 1.0;
+        }
+        tm += m;
+        tp += q;
+    }
+    let rms_trip = if n > 0.0 { (sq / n).sqrt() } else { 0.0 };
+    let total = if tm > 0.0 { 100.0 * (tp - tm) / tm } else { 0.0 };
+    (rms_trip, total)
+}
+
+fn parameters_of(v: &Vehicle, c: &Candidate) -> BTreeMap<String, f64> {
+    let mut m = BTreeMap::new();
+    if let Some(p) = c.param {
+        if let Some(x) = v.param(p) {
+            m.insert(c.short.to_string(), x);
+        }
+    }
+    m
+}
+
+/// Samples the first trip at 1 Hz for plots.
+fn one_hz(data: &Dataset, flat: &[f64]) -> Vec<f64> {
+    let b = data.bounds();
+    flat[b[0]..b[1].min(flat.len())].iter().step_by(10).copied().collect()
+}
+
+/// Runs the workflow from `vehicle` (its effects as switched on) over `data`.
+/// Returns the report and the vehicle with what was found switched on and fitted.
+pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, Vehicle) {
+    let bounds = data.bounds();
+    let measured: Vec<f64> = data.trips.iter().flat_map(|t| t.measured_gps.iter().copied().filter(|m| m.is_finite())).collect();
+    let mut v = vehicle.clone();
+    let p0 = data.predict(&v);
+    let mut r = data.residuals(&p0);
+    let baseline_rmse = rms(&r);
+    let (e0, t0) = fuel_errors(data, &p0);
+    let mut ladder = vec![Rung {
+        label: if v.effects.active().is_empty() { "baseline (all effects off)".into() } else { "as configured".into() },
+        rmse_gps: baseline_rmse,
+        rms_fuel_error_pct: e0,
+        total_fuel_error_pct: t0,
+    }];
+    let floor0 = noise_floor(&r, &bounds);
+    let threshold = |floor: f64| (3.0 * floor / (stretches::WINDOW_STEPS as f64).sqrt()).max(0.02 * measured.iter().sum::<f64>() / measured.len().max(1) as f64);
+    let stretches_before = stretches::find(data, &r, threshold(floor0), 8);
+    let mut plots = Plots {
+        trip: data.trips.first().map(|t| t.name.clone()).unwrap_or_default(),
+        time_s: data.trips.first().map(|t| t.time_s.iter().step_by(10).copied().collect()).unwrap_or_default(),
+        measured: one_hz(data, &measured),
+        before: one_hz(data, &data.flatten(&p0)),
+        residual0: one_hz(data, &r),
+        ..Default::default()
+    };
+    let mut added: Vec<Added> = Vec::new();
+    let mut added_cands: Vec<Candidate> = Vec::new();
+    let mut rounds = Vec::new();
+    let mut ambiguous: Vec<Vec<String>> = Vec::new();
+    let mut notes = Vec::new();
+    let mut excluded: Vec<Effect> = Vec::new();
+    while added.len() < opts.max_added {
+        let cands: Vec<Candidate> = Effect::ALL
+            .iter()
+            .copied()
+            .filter(|&e| !v.effects.enabled(e) && !excluded.contains(&e))
+            .map(|e| Candidate::for_effect(e, data))
+            .collect();
+        if cands.is_empty() {
+            break;
+        }
+        let fits: Vec<CandidateFit> = cands.iter().map(|c| fit_candidate(data, &v, &r, c)).collect();
+        if rounds.is_empty() {
+            plots.signatures = fits.iter().map(|f| (f.candidate.effect.name().to_string(), one_hz(data, &f.contribution))).collect();
+        }
+        let verdict = |f: &CandidateFit| -> String {
+            if f.at_bound {
+                format!("rejected: the fit runs into the physical bound ({} {})", f.value, f.candidate.unit)
+            } else if f.bic_drop < opts.min_bic_drop {
+                format!("not significant: BIC drop {:.1} < {}", f.bic_drop, opts.min_bic_drop)
+            } else if f.cv_gain < opts.min_cv_gain || !f.cv_consistent {
+                format!("does not cross-validate: {:.1} % explained out of sample{}", 100.0 * f.cv_gain, if f.cv_consistent { "" } else { ", folds disagree in sign" })
+            } else {
+                "clears both tests".into()
+            }
+        };
+        let clears = |f: &CandidateFit| verdict(f) == "clears both tests";
+        let mut order: Vec<usize> = (0..fits.len()).filter(|&i| clears(&fits[i])).collect();
+        order.sort_by(|&a, &b| fits[b].bic_drop.total_cmp(&fits[a].bic_drop));
+        let mut scored: Vec<Scored> = fits
+            .iter()
+            .map(|f| Scored {
+                effect: f.candidate.effect.name().into(),
+                parameter: f.candidate.param.map(|_| f.candidate.short.to_string()),
+                value: f.value,
+                unit: f.candidate.unit.into(),
+                rmse_after_gps: (f.rss_after / f.residual.len().max(1) as f64).sqrt(),
+                bic_drop: f.bic_drop,
+                n_eff: f.n_eff,
+                cv_gain: f.cv_gain,
+                verdict: verdict(f),
+            })
+            .collect();
+        let Some(&best) = order.first() else {
+            rounds.push(Round { rmse_gps: rms(&r), candidates: scored, named: None });
+            break;
+        };
+        // Candidates the data cannot tell apart from the best one.
+        let twins: Vec<usize> = order[1..]
+            .iter()
+            .copied()
+            .filter(|&i| {
+                correlation(&fits[best].contribution, &fits[i].contribution).abs() > opts.ambiguity_correlation
+                    && fits[best].bic_drop - fits[i].bic_drop < opts.min_bic_drop
+            })
+            .collect();
+        if !twins.is_empty() {
+            let mut group = vec![fits[best].candidate.effect];
+            group.extend(twins.iter().map(|&i| fits[i].candidate.effect));
+            let names: Vec<String> = group.iter().map(|e| e.name().to_string()).collect();
+            notes.push(format!(
+                "{}: their contributions correlate above {:.2} on this data and their BIC drops differ by less than {}; drive where they separate (e.g. {}).",
+                names.join(" and "),
+                opts.ambiguity_correlation,
+                opts.min_bic_drop,
+                separation_hint(&group)
+            ));
+            for s in scored.iter_mut() {
+                if names.contains(&s.effect) {
+                    s.verdict = format!("ambiguous with {}", names.iter().filter(|n| **n != s.effect).cloned().collect::<Vec<_>>().join(", "));
+                }
+            }
+            ambiguous.push(names);
+            excluded.extend(group);
+            rounds.push(Round { rmse_gps: rms(&r), candidates: scored, named: None });
+            continue;
+        }
+        let f = &fits[best];
+        let rmse_before = rms(&r);
+        v = f.candidate.apply(&v, f.value);
+        added_cands.push(f.candidate.clone());
+        let (v2, r2) = refit(data, &v, &added_cands);
+        v = v2;
+        r = r2;
+        let p = data.predict(&v);
+        let (e, t) = fuel_errors(data, &p);
+        // Parameters after the joint refit, for every effect added so far.
+        for (a, c) in added.iter_mut().zip(&added_cands) {
+            a.parameters = parameters_of(&v, c);
+        }
+        added.push(Added {
+            effect: f.candidate.effect.name().into(),
+            parameters: parameters_of(&v, &f.candidate),
+            rmse_before_gps: rmse_before,
+            rmse_after_gps: rms(&r),
+            fuel_error_pct_after: e,
+            bic_drop: f.bic_drop,
+            cv_gain: f.cv_gain,
+        });
+        ladder.push(Rung { label: format!("+ {}", f.candidate.effect.name()), rmse_gps: rms(&r), rms_fuel_error_pct: e, total_fuel_error_pct: t });
+        rounds.push(Round { rmse_gps: rmse_before, candidates: scored, named: Some(f.candidate.effect.name().into()) });
+    }
+    let final_rmse = rms(&r);
+    let floor = noise_floor(&r, &bounds);
+    // What remains is noise when it is no larger than its high-frequency floor and its 30-s mean
+    // carries no more variance than white noise of that floor would.
+    let ma = moving_average(&r, &bounds, stretches::WINDOW_STEPS);
+    let slow_var = ss(&ma) / ma.len().max(1) as f64;
+    let white_var = floor * floor / stretches::WINDOW_STEPS as f64;
+    let structured = slow_var > 4.0 * white_var && final_rmse > 1.05 * floor;
+    let unexplained = structured;
+    let verdict = if unexplained {
+        format!(
+            "unexplained: {final_rmse:.4} g/s remains against a noise floor of {floor:.4} g/s, with persistent structure no effect in the library explains"
+        )
+    } else {
+        format!("noise: {final_rmse:.4} g/s remains, at the high-frequency noise floor of {floor:.4} g/s")
+    };
+    let stretches_after = stretches::find(data, &r, threshold(floor), 8);
+    let pred_final = measured.iter().zip(&r).map(|(m, r)| m - r).collect::<Vec<_>>();
+    plots.after = one_hz(data, &pred_final);
+    let report = Report {
+        baseline_rmse_gps: baseline_rmse,
+        final_rmse_gps: final_rmse,
+        added,
+        unexplained,
+        ambiguous,
+        ambiguity_notes: notes,
+        started_with: vehicle.effects.active().iter().map(|e| e.name().to_string()).collect(),
+        noise_floor_gps: floor,
+        verdict,
+        ladder,
+        rounds,
+        stretches_before,
+        stretches_after,
+        trips: data.trips.len(),
+        steps: measured.len(),
+        plots,
+    };
+    (report, v)
+}
+
+/// Where two look-alike effects would separate, in words.
+fn separation_hint(group: &[Effect]) -> &'static str {
+    let has = |e| group.contains(&e);
+    if has(Effect::VehicleMass) && has(Effect::Grade) {
+        "stop-and-go on the flat, where mass shows in acceleration and grade does not"
+    } else if has(Effect::Wind) || has(Effect::AirDensity) {
+        "a range of steady speeds, or the same road in both directions"
+    } else if has(Effect::EngineThermal) || has(Effect::TransmissionThermal) {
+        "a trip with measured coolant, oil and transmission temperatures"
+    } else {
+        "conditions where one is present and the other absent"
+    }
+}
+
+impl Report {
+    /// The terminal summary, readable in ten seconds.
+    pub fn summary(&self) -> String {
+        let mut s = String::new();
+        s.push_str(&format!(
+            "diagnose: {} trip(s), {} steps; started with {}\n",
+            self.trips,
+            self.steps,
+            if self.started_with.is_empty() { "all effects off".into() } else { self.started_with.join(", ") }
+        ));
+        if let Some(st) = self.stretches_before.first() {
+            s.push_str(&format!(
+                "  largest gap: {} {:.0}-{:.0} s, {:+.3} g/s ({:+.1} g): {}\n",
+                st.trip, st.start_s, st.end_s, st.mean_residual_gps, st.missing_g, st.context
+            ));
+        }
+        s.push_str("  error ladder:\n");
+        for r in &self.ladder {
+            s.push_str(&format!(
+                "    {:<34} rate RMSE {:.4} g/s   trip fuel error RMS {:>6.2} %   total {:>+6.2} %\n",
+                r.label, r.rmse_gps, r.rms_fuel_error_pct, r.total_fuel_error_pct
+            ));
+        }
+        for a in &self.added {
+            let params: Vec<String> = a.parameters.iter().map(|(k, v)| format!("{k} = {v:.3}")).collect();
+            s.push_str(&format!(
+                "  found {:<22} {}  (BIC drop {:.0}, {:.0} % of the residual explained out of sample)\n",
+                a.effect,
+                if params.is_empty() { "switched on".into() } else { params.join(", ") },
+                a.bic_drop,
+                100.0 * a.cv_gain
+            ));
+        }
+        if self.added.is_empty() {
+            s.push_str("  found nothing that clears the tests\n");
+        }
+        for n in &self.ambiguity_notes {
+            s.push_str(&format!("  ambiguous: {n}\n"));
+        }
+        s.push_str(&format!("  what remains: {}\n", self.verdict));
+        s
+    }
+}

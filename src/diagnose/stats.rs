@@ -1,0 +1,129 @@
+//! Statistics of residuals: sums of squares, autocorrelation and the effective sample size, BIC,
+//! the high-frequency noise floor, correlation of signatures.
+
+/// Σ x².
+pub fn ss(x: &[f64]) -> f64 {
+    x.iter().map(|v| v * v).sum()
+}
+
+/// Root mean square (g/s for residuals).
+pub fn rms(x: &[f64]) -> f64 {
+    if x.is_empty() {
+        0.0
+    } else {
+        (ss(x) / x.len() as f64).sqrt()
+    }
+}
+
+/// Lag-1 autocorrelation ρ₁ = Σ(x_t − x̄)(x_{t−1} − x̄) / Σ(x_t − x̄)².
+pub fn lag1_autocorrelation(x: &[f64]) -> f64 {
+    if x.len() < 3 {
+        return 0.0;
+    }
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    let den: f64 = x.iter().map(|v| (v - mean).powi(2)).sum();
+    if den <= 0.0 {
+        return 0.0;
+    }
+    let num: f64 = x.windows(2).map(|w| (w[0] - mean) * (w[1] - mean)).sum();
+    (num / den).clamp(-0.99, 0.999)
+}
+
+/// Effective sample size of an AR(1)-like series, n·(1 − ρ₁)/(1 + ρ₁), at least 10.
+pub fn effective_n(n: usize, rho1: f64) -> f64 {
+    (n as f64 * (1.0 - rho1) / (1.0 + rho1)).clamp(10.0_f64.min(n as f64), n as f64)
+}
+
+/// Drop in BIC from adding k parameters that take the residual sum of squares from rss0 to
+/// rss1, with effective sample size n_eff: ΔBIC = n_eff·ln(rss0/rss1) − k·ln(n_eff).
+pub fn bic_drop(rss0: f64, rss1: f64, k: usize, n_eff: f64) -> f64 {
+    if rss1 <= 0.0 || rss0 <= 0.0 {
+        return 0.0;
+    }
+    n_eff * (rss0 / rss1).ln() - k as f64 * n_eff.ln()
+}
+
+/// High-frequency noise floor from first differences, σ = √(mean((r_t − r_{t−1})²)/2): white
+/// noise survives differencing, a slow model error cancels.
+pub fn noise_floor(x: &[f64], bounds: &[usize]) -> f64 {
+    let mut s = 0.0;
+    let mut n = 0usize;
+    for w in bounds.windows(2) {
+        for d in x[w[0]..w[1]].windows(2) {
+            s += (d[1] - d[0]).powi(2);
+            n += 1;
+        }
+    }
+    if n == 0 {
+        0.0
+    } else {
+        (s / n as f64 / 2.0).sqrt()
+    }
+}
+
+/// Pearson correlation of two equally long series.
+pub fn correlation(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    if n < 2 {
+        return 0.0;
+    }
+    let ma = a[..n].iter().sum::<f64>() / n as f64;
+    let mb = b[..n].iter().sum::<f64>() / n as f64;
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for i in 0..n {
+        let (x, y) = (a[i] - ma, b[i] - mb);
+        sab += x * y;
+        saa += x * x;
+        sbb += y * y;
+    }
+    if saa <= 0.0 || sbb <= 0.0 {
+        0.0
+    } else {
+        sab / (saa * sbb).sqrt()
+    }
+}
+
+/// Centred moving average over `w` samples within each trip (for finding persistent stretches).
+pub fn moving_average(x: &[f64], bounds: &[usize], w: usize) -> Vec<f64> {
+    let mut out = vec![0.0; x.len()];
+    let half = w / 2;
+    for b in bounds.windows(2) {
+        let seg = &x[b[0]..b[1]];
+        let mut prefix = Vec::with_capacity(seg.len() + 1);
+        prefix.push(0.0);
+        for v in seg {
+            prefix.push(prefix.last().unwrap_or(&0.0) + v);
+        }
+        for i in 0..seg.len() {
+            let lo = i.saturating_sub(half);
+            let hi = (i + half + 1).min(seg.len());
+            out[b[0] + i] = (prefix[hi] - prefix[lo]) / (hi - lo) as f64;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn white_noise_floor_and_effective_n() {
+        let mut r = crate::sim::rng::Rng::new(3);
+        let x: Vec<f64> = (0..20_000).map(|_| 0.05 * r.normal()).collect();
+        let b = [0, x.len()];
+        assert!((noise_floor(&x, &b) - 0.05).abs() < 0.002);
+        let rho = lag1_autocorrelation(&x);
+        assert!(rho.abs() < 0.03);
+        // A slow sine on top does not move the floor.
+        let y: Vec<f64> = x.iter().enumerate().map(|(i, v)| v + 0.3 * (i as f64 / 500.0).sin()).collect();
+        assert!((noise_floor(&y, &b) - 0.05).abs() < 0.003);
+        assert!(effective_n(y.len(), lag1_autocorrelation(&y)) < 2000.0);
+    }
+
+    #[test]
+    fn bic_prefers_real_improvement() {
+        assert!(bic_drop(100.0, 50.0, 1, 1000.0) > 600.0);
+        assert!(bic_drop(100.0, 99.95, 1, 10_000.0) < 0.0);
+    }
+}
