@@ -29,7 +29,10 @@ pub fn run(a: &DecodeArgs) -> anyhow::Result<()> {
         &a.dbc,
         &a.file,
         &mut out,
-        DecodeOptions { single_line: a.single_line, no_choices: a.no_decode_choices },
+        DecodeOptions {
+            single_line: a.single_line,
+            no_choices: a.no_decode_choices,
+        },
     )?;
     drop(out);
     if stats.errors > 0 || stats.unknown_ids > 0 {

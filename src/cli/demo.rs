@@ -3,38 +3,11 @@
 //! the binary.
 
 use crate::cli::resolve;
+use crate::diagnose::dataset::{Dataset, Trip};
+use crate::diagnose::{diagnose, Options};
 use crate::model::Effect;
 use crate::replay::{replay_trace, ReplayOptions, Summary};
-use crate::signals::{Channel, Trace};
-use crate::sim::{simulate, Cycle, Scenario, SimRecord};
-
-/// Turns simulated records into a trace, as if read back from the CSV a logger wrote.
-pub fn trace_of(records: &[SimRecord], origin: &str) -> Trace {
-    let mut t = Trace::new(origin);
-    for r in records {
-        t.rows += 1;
-        for (ch, v) in [
-            (Channel::Speed, r.speed_kph),
-            (Channel::EngineRpm, r.engine_rpm),
-            (Channel::Pedal, r.pedal_pct),
-            (Channel::Gear, r.gear as f64),
-            (Channel::EngineTorque, r.engine_torque_nm),
-            (Channel::Coolant, r.coolant_c),
-            (Channel::Oil, r.oil_c),
-            (Channel::TransOil, r.trans_oil_c),
-            (Channel::Catalyst, r.catalyst_c),
-            (Channel::Ambient, r.ambient_c),
-            (Channel::Baro, r.baro_kpa),
-            (Channel::Elevation, r.elevation_m),
-            (Channel::Grade, r.grade_pct),
-            (Channel::AcOn, f64::from(u8::from(r.ac_on))),
-            (Channel::FuelRate, r.fuel_rate_gps),
-        ] {
-            t.push(ch, r.time_s, v);
-        }
-    }
-    t
-}
+use crate::sim::{simulate, to_trace, Cycle, Scenario};
 
 /// Runs the demo.
 pub fn run() -> anyhow::Result<()> {
@@ -66,7 +39,7 @@ pub fn run() -> anyhow::Result<()> {
         r.fuel_true_g,
         r.mpg(&vehicle)
     );
-    let trace = trace_of(&r.records, "demo trip");
+    let trace = to_trace(&r.records, "demo trip", &[]);
     let opts = ReplayOptions::default();
 
     let mut without = vehicle.clone();
@@ -101,6 +74,25 @@ pub fn run() -> anyhow::Result<()> {
     println!(
         "         `{hidden}` accounts for {grade_g:+.1} g over the trip in the model's attribution (climbs cost, descents refund)."
     );
-    println!("\nnext: `fueltwin simulate --cycle udds --hills 20 --out trip.csv`, then `fueltwin replay trip.csv`.");
+
+    // Now without being told: the diagnosis searches the effect library itself.
+    println!("\nfueltwin diagnose, starting from the model without `{hidden}`:\n");
+    let data = Dataset {
+        trips: vec![Trip::from_trace(&trace, opts.stale_after_s)],
+        config: opts.config,
+    };
+    let (report, found) = diagnose(&data, &without, &Options::default());
+    print!("{}", report.summary());
+    let named = report.added.first().map(|a| a.effect.as_str());
+    let s_found = replay_trace(&trace, &found, &opts, |_| {});
+    line("replay with what it found:", &s_found);
+    match named {
+        Some(n) if n == hidden.name() => {
+            println!("\nit named the hidden effect, `{n}`, and the gap closed to the noise floor.")
+        }
+        Some(n) => println!("\nit named `{n}`, not the hidden `{hidden}`: see the report above."),
+        None => println!("\nit named nothing: see the report above."),
+    }
+    println!("\nnext: `fueltwin simulate --cycle udds --hills 20 --out trip.csv`, then `fueltwin diagnose trip.csv --baseline --report report.html`.");
     Ok(())
 }

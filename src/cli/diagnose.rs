@@ -71,15 +71,21 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<()> {
     }
     let data = Dataset {
         trips,
-        config: EstimatorConfig { mode: Mode::Observer, default_ambient_c: a.ambient_c, start: None },
+        config: EstimatorConfig {
+            mode: Mode::Observer,
+            default_ambient_c: a.ambient_c,
+            start: None,
+        },
     };
     let (report, found) = diagnose(&data, &vehicle, &Options::default());
     print!("{}", report.summary());
     if let Some(p) = &a.json {
-        std::fs::write(p, serde_json::to_string_pretty(&report)? + "\n").with_context(|| format!("cannot write {}", p.display()))?;
+        std::fs::write(p, serde_json::to_string_pretty(&report)? + "\n")
+            .with_context(|| format!("cannot write {}", p.display()))?;
     }
     if let Some(p) = &a.report {
-        std::fs::write(p, html::page(&report)).with_context(|| format!("cannot write {}", p.display()))?;
+        std::fs::write(p, html::page(&report))
+            .with_context(|| format!("cannot write {}", p.display()))?;
     }
     if let Some(p) = &a.write_vehicle {
         let header = format!(
@@ -88,8 +94,13 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<()> {
             vehicle.name,
             if report.added.is_empty() { "none".to_string() } else { report.added.iter().map(|x| x.effect.clone()).collect::<Vec<_>>().join(", ") }
         );
-        std::fs::write(p, header + &found.to_toml()).with_context(|| format!("cannot write {}", p.display()))?;
-        println!("  wrote {} (replay with --vehicle {} to include what was found)", p.display(), p.display());
+        std::fs::write(p, header + &found.to_toml())
+            .with_context(|| format!("cannot write {}", p.display()))?;
+        println!(
+            "  wrote {} (replay with --vehicle {} to include what was found)",
+            p.display(),
+            p.display()
+        );
     }
     Ok(())
 }

@@ -51,31 +51,87 @@ impl Candidate {
         };
         let temps_measured = data.all_carry(Channel::Coolant) || data.all_carry(Channel::Oil);
         match effect {
-            Effect::Grade => spec("effects.grade.scale", "scale", "-", 0.0, 3.0, 0.05, vec![0.5, 1.0, 2.0]),
+            Effect::Grade => spec(
+                "effects.grade.scale",
+                "scale",
+                "-",
+                0.0,
+                3.0,
+                0.05,
+                vec![0.5, 1.0, 2.0],
+            ),
             Effect::AirDensity => {
                 if data.all_carry(Channel::Baro) || data.all_carry(Channel::Elevation) {
                     switch()
                 } else {
-                    spec("effects.air_density.elevation_m", "elevation_m", "m", -400.0, 5000.0, 50.0, vec![500.0, 1500.0, 3000.0])
+                    spec(
+                        "effects.air_density.elevation_m",
+                        "elevation_m",
+                        "m",
+                        -400.0,
+                        5000.0,
+                        50.0,
+                        vec![500.0, 1500.0, 3000.0],
+                    )
                 }
             }
-            Effect::AirConditioning => spec("effects.air_conditioning.compressor_kw", "compressor_kw", "kW", 0.0, 8.0, 0.1, vec![1.0, 3.0]),
+            Effect::AirConditioning => spec(
+                "effects.air_conditioning.compressor_kw",
+                "compressor_kw",
+                "kW",
+                0.0,
+                8.0,
+                0.1,
+                vec![1.0, 3.0],
+            ),
             Effect::EngineThermal => {
                 if temps_measured {
                     switch()
                 } else {
-                    spec("effects.engine_thermal.start_c", "start_c", "°C", -40.0, 100.0, 1.0, vec![-20.0, 5.0, 30.0, 60.0])
+                    spec(
+                        "effects.engine_thermal.start_c",
+                        "start_c",
+                        "°C",
+                        -40.0,
+                        100.0,
+                        1.0,
+                        vec![-20.0, 5.0, 30.0, 60.0],
+                    )
                 }
             }
             Effect::TransmissionThermal => {
                 if data.all_carry(Channel::TransOil) {
                     switch()
                 } else {
-                    spec("effects.transmission_thermal.start_c", "start_c", "°C", -40.0, 100.0, 1.0, vec![-20.0, 5.0, 30.0, 60.0])
+                    spec(
+                        "effects.transmission_thermal.start_c",
+                        "start_c",
+                        "°C",
+                        -40.0,
+                        100.0,
+                        1.0,
+                        vec![-20.0, 5.0, 30.0, 60.0],
+                    )
                 }
             }
-            Effect::Wind => spec("effects.wind.headwind_kph", "headwind_kph", "km/h", -60.0, 60.0, 1.0, vec![-20.0, 10.0, 30.0]),
-            Effect::VehicleMass => spec("effects.vehicle_mass.payload_kg", "payload_kg", "kg", -300.0, 1500.0, 10.0, vec![150.0, 500.0]),
+            Effect::Wind => spec(
+                "effects.wind.headwind_kph",
+                "headwind_kph",
+                "km/h",
+                -60.0,
+                60.0,
+                1.0,
+                vec![-20.0, 10.0, 30.0],
+            ),
+            Effect::VehicleMass => spec(
+                "effects.vehicle_mass.payload_kg",
+                "payload_kg",
+                "kg",
+                -300.0,
+                1500.0,
+                10.0,
+                vec![150.0, 500.0],
+            ),
         }
     }
 

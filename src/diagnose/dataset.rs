@@ -37,7 +37,8 @@ impl Trip {
         }
         for tick in trace.ticks(STEP_S, stale_after_s) {
             t.time_s.push(tick.time_s);
-            t.measured_gps.push(tick.inputs.fuel_gps.unwrap_or(f64::NAN));
+            t.measured_gps
+                .push(tick.inputs.fuel_gps.unwrap_or(f64::NAN));
             t.inputs.push(tick.inputs);
         }
         t
@@ -62,7 +63,10 @@ pub type Prediction = Vec<Vec<f64>>;
 impl Dataset {
     /// Steps with a measurement, in all trips.
     pub fn measured_steps(&self) -> usize {
-        self.trips.iter().map(|t| t.measured_gps.iter().filter(|m| m.is_finite()).count()).sum()
+        self.trips
+            .iter()
+            .map(|t| t.measured_gps.iter().filter(|m| m.is_finite()).count())
+            .sum()
     }
 
     /// Do all trips carry this input?
@@ -74,7 +78,10 @@ impl Dataset {
     pub fn predict(&self, vehicle: &Vehicle) -> Prediction {
         let run = |trip: &Trip| {
             let mut est = Estimator::new(vehicle, self.config);
-            trip.inputs.iter().map(|x| est.step(x, STEP_S).fuel_predicted_gps).collect::<Vec<f64>>()
+            trip.inputs
+                .iter()
+                .map(|x| est.step(x, STEP_S).fuel_predicted_gps)
+                .collect::<Vec<f64>>()
         };
         if self.trips.len() < 2 {
             return self.trips.iter().map(run).collect();

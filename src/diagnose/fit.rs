@@ -10,7 +10,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::diagnose::candidates::Candidate;
 use crate::diagnose::dataset::Dataset;
-use crate::diagnose::stats::{bic_drop, effective_n, lag1_autocorrelation, ss};
+use crate::diagnose::stats::{bic_drop, effective_n_integrated, ss};
 use crate::model::Vehicle;
 
 /// Result of fitting one candidate on top of a vehicle.
@@ -47,7 +47,12 @@ pub fn fit_candidate(data: &Dataset, base: &Vehicle, r0: &[f64], c: &Candidate) 
     let off = data.flatten(&data.predict(&c.remove(base)));
     let eval = |x: f64| {
         let p = data.flatten(&data.predict(&c.apply(base, x)));
-        let r: Vec<f64> = r0.iter().zip(&p).zip(&off).map(|((r, p), o)| r - (p - o)).collect();
+        let r: Vec<f64> = r0
+            .iter()
+            .zip(&p)
+            .zip(&off)
+            .map(|((r, p), o)| r - (p - o))
+            .collect();
         (ss(&r), r, p)
     };
     let mut best_x = c.grid[0];
@@ -61,7 +66,11 @@ pub fn fit_candidate(data: &Dataset, base: &Vehicle, r0: &[f64], c: &Candidate) 
     if c.param.is_some() {
         // Gauss–Newton on the finite-difference signature, bounded.
         for _ in 0..6 {
-            let h = if best_x + c.step <= c.hi { c.step } else { -c.step };
+            let h = if best_x + c.step <= c.hi {
+                c.step
+            } else {
+                -c.step
+            };
             let (_, _, p_h) = eval(best_x + h);
             let sig: Vec<f64> = p_h.iter().zip(&best_p).map(|(a, b)| (a - b) / h).collect();
             let den = ss(&sig);
@@ -88,11 +97,11 @@ pub fn fit_candidate(data: &Dataset, base: &Vehicle, r0: &[f64], c: &Candidate) 
     }
     let contribution: Vec<f64> = best_p.iter().zip(&off).map(|(p, o)| p - o).collect();
     let rss0 = ss(r0);
-    let rho = lag1_autocorrelation(&best_r);
-    let n_eff = effective_n(best_r.len(), rho);
+    let n_eff = effective_n_integrated(&best_r, &data.bounds());
     let (cv_gain, cv_consistent) = block_cv(data, r0, &contribution);
     let span = c.hi - c.lo;
-    let at_bound = c.param.is_some() && ((best_x - c.lo) < 1e-3 * span || (c.hi - best_x) < 1e-3 * span);
+    let at_bound =
+        c.param.is_some() && ((best_x - c.lo) < 1e-3 * span || (c.hi - best_x) < 1e-3 * span);
     CandidateFit {
         candidate: c.clone(),
         value: best_x,
@@ -175,7 +184,11 @@ pub fn refit(data: &Dataset, vehicle: &Vehicle, cands: &[Candidate]) -> (Vehicle
         let mut j = DMatrix::<f64>::zeros(n, params.len());
         for (k, c) in params.iter().enumerate() {
             let mut xh = x.clone();
-            let h = if x[k] + c.step <= c.hi { c.step } else { -c.step };
+            let h = if x[k] + c.step <= c.hi {
+                c.step
+            } else {
+                -c.step
+            };
             xh[k] += h;
             let rh = residual_of(&set(&v, &xh));
             for i in 0..n {
@@ -193,7 +206,11 @@ pub fn refit(data: &Dataset, vehicle: &Vehicle, cands: &[Candidate]) -> (Vehicle
                 a[(k, k)] += 1e-12;
             }
             let Some(step) = a.lu().solve(&g) else { break };
-            let xn: Vec<f64> = params.iter().enumerate().map(|(k, c)| (x[k] + step[k]).clamp(c.lo, c.hi)).collect();
+            let xn: Vec<f64> = params
+                .iter()
+                .enumerate()
+                .map(|(k, c)| (x[k] + step[k]).clamp(c.lo, c.hi))
+                .collect();
             let vn = set(&v, &xn);
             let rn = residual_of(&vn);
             let sn = ss(&rn);

@@ -159,7 +159,11 @@ fn fuel_errors(data: &Dataset, p: &Prediction) -> (f64, f64) {
         tp += q;
     }
     let rms_trip = if n > 0.0 { (sq / n).sqrt() } else { 0.0 };
-    let total = if tm > 0.0 { 100.0 * (tp - tm) / tm } else { 0.0 };
+    let total = if tm > 0.0 {
+        100.0 * (tp - tm) / tm
+    } else {
+        0.0
+    };
     (rms_trip, total)
 }
 
@@ -176,31 +180,54 @@ fn parameters_of(v: &Vehicle, c: &Candidate) -> BTreeMap<String, f64> {
 /// Samples the first trip at 1 Hz for plots.
 fn one_hz(data: &Dataset, flat: &[f64]) -> Vec<f64> {
     let b = data.bounds();
-    flat[b[0]..b[1].min(flat.len())].iter().step_by(10).copied().collect()
+    flat[b[0]..b[1].min(flat.len())]
+        .iter()
+        .step_by(10)
+        .copied()
+        .collect()
 }
 
 /// Runs the workflow from `vehicle` (its effects as switched on) over `data`.
 /// Returns the report and the vehicle with what was found switched on and fitted.
 pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, Vehicle) {
     let bounds = data.bounds();
-    let measured: Vec<f64> = data.trips.iter().flat_map(|t| t.measured_gps.iter().copied().filter(|m| m.is_finite())).collect();
+    let measured: Vec<f64> = data
+        .trips
+        .iter()
+        .flat_map(|t| t.measured_gps.iter().copied().filter(|m| m.is_finite()))
+        .collect();
     let mut v = vehicle.clone();
     let p0 = data.predict(&v);
     let mut r = data.residuals(&p0);
     let baseline_rmse = rms(&r);
     let (e0, t0) = fuel_errors(data, &p0);
     let mut ladder = vec![Rung {
-        label: if v.effects.active().is_empty() { "baseline (all effects off)".into() } else { "as configured".into() },
+        label: if v.effects.active().is_empty() {
+            "baseline (all effects off)".into()
+        } else {
+            "as configured".into()
+        },
         rmse_gps: baseline_rmse,
         rms_fuel_error_pct: e0,
         total_fuel_error_pct: t0,
     }];
     let floor0 = noise_floor(&r, &bounds);
-    let threshold = |floor: f64| (3.0 * floor / (stretches::WINDOW_STEPS as f64).sqrt()).max(0.02 * measured.iter().sum::<f64>() / measured.len().max(1) as f64);
+    let threshold = |floor: f64| {
+        (3.0 * floor / (stretches::WINDOW_STEPS as f64).sqrt())
+            .max(0.02 * measured.iter().sum::<f64>() / measured.len().max(1) as f64)
+    };
     let stretches_before = stretches::find(data, &r, threshold(floor0), 8);
     let mut plots = Plots {
-        trip: data.trips.first().map(|t| t.name.clone()).unwrap_or_default(),
-        time_s: data.trips.first().map(|t| t.time_s.iter().step_by(10).copied().collect()).unwrap_or_default(),
+        trip: data
+            .trips
+            .first()
+            .map(|t| t.name.clone())
+            .unwrap_or_default(),
+        time_s: data
+            .trips
+            .first()
+            .map(|t| t.time_s.iter().step_by(10).copied().collect())
+            .unwrap_or_default(),
         measured: one_hz(data, &measured),
         before: one_hz(data, &data.flatten(&p0)),
         residual0: one_hz(data, &r),
@@ -222,17 +249,42 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
         if cands.is_empty() {
             break;
         }
-        let fits: Vec<CandidateFit> = cands.iter().map(|c| fit_candidate(data, &v, &r, c)).collect();
+        let fits: Vec<CandidateFit> = cands
+            .iter()
+            .map(|c| fit_candidate(data, &v, &r, c))
+            .collect();
         if rounds.is_empty() {
-            plots.signatures = fits.iter().map(|f| (f.candidate.effect.name().to_string(), one_hz(data, &f.contribution))).collect();
+            plots.signatures = fits
+                .iter()
+                .map(|f| {
+                    (
+                        f.candidate.effect.name().to_string(),
+                        one_hz(data, &f.contribution),
+                    )
+                })
+                .collect();
         }
         let verdict = |f: &CandidateFit| -> String {
             if f.at_bound {
-                format!("rejected: the fit runs into the physical bound ({} {})", f.value, f.candidate.unit)
+                format!(
+                    "rejected: the fit runs into the physical bound ({} {})",
+                    f.value, f.candidate.unit
+                )
             } else if f.bic_drop < opts.min_bic_drop {
-                format!("not significant: BIC drop {:.1} < {}", f.bic_drop, opts.min_bic_drop)
+                format!(
+                    "not significant: BIC drop {:.1} < {}",
+                    f.bic_drop, opts.min_bic_drop
+                )
             } else if f.cv_gain < opts.min_cv_gain || !f.cv_consistent {
-                format!("does not cross-validate: {:.1} % explained out of sample{}", 100.0 * f.cv_gain, if f.cv_consistent { "" } else { ", folds disagree in sign" })
+                format!(
+                    "does not cross-validate: {:.1} % explained out of sample{}",
+                    100.0 * f.cv_gain,
+                    if f.cv_consistent {
+                        ""
+                    } else {
+                        ", folds disagree in sign"
+                    }
+                )
             } else {
                 "clears both tests".into()
             }
@@ -255,7 +307,11 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
             })
             .collect();
         let Some(&best) = order.first() else {
-            rounds.push(Round { rmse_gps: rms(&r), candidates: scored, named: None });
+            rounds.push(Round {
+                rmse_gps: rms(&r),
+                candidates: scored,
+                named: None,
+            });
             break;
         };
         // Candidates the data cannot tell apart from the best one.
@@ -263,7 +319,8 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
             .iter()
             .copied()
             .filter(|&i| {
-                correlation(&fits[best].contribution, &fits[i].contribution).abs() > opts.ambiguity_correlation
+                correlation(&fits[best].contribution, &fits[i].contribution).abs()
+                    > opts.ambiguity_correlation
                     && fits[best].bic_drop - fits[i].bic_drop < opts.min_bic_drop
             })
             .collect();
@@ -280,12 +337,24 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
             ));
             for s in scored.iter_mut() {
                 if names.contains(&s.effect) {
-                    s.verdict = format!("ambiguous with {}", names.iter().filter(|n| **n != s.effect).cloned().collect::<Vec<_>>().join(", "));
+                    s.verdict = format!(
+                        "ambiguous with {}",
+                        names
+                            .iter()
+                            .filter(|n| **n != s.effect)
+                            .cloned()
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    );
                 }
             }
             ambiguous.push(names);
             excluded.extend(group);
-            rounds.push(Round { rmse_gps: rms(&r), candidates: scored, named: None });
+            rounds.push(Round {
+                rmse_gps: rms(&r),
+                candidates: scored,
+                named: None,
+            });
             continue;
         }
         let f = &fits[best];
@@ -310,8 +379,17 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
             bic_drop: f.bic_drop,
             cv_gain: f.cv_gain,
         });
-        ladder.push(Rung { label: format!("+ {}", f.candidate.effect.name()), rmse_gps: rms(&r), rms_fuel_error_pct: e, total_fuel_error_pct: t });
-        rounds.push(Round { rmse_gps: rmse_before, candidates: scored, named: Some(f.candidate.effect.name().into()) });
+        ladder.push(Rung {
+            label: format!("+ {}", f.candidate.effect.name()),
+            rmse_gps: rms(&r),
+            rms_fuel_error_pct: e,
+            total_fuel_error_pct: t,
+        });
+        rounds.push(Round {
+            rmse_gps: rmse_before,
+            candidates: scored,
+            named: Some(f.candidate.effect.name().into()),
+        });
     }
     let final_rmse = rms(&r);
     let floor = noise_floor(&r, &bounds);
@@ -330,7 +408,11 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
         format!("noise: {final_rmse:.4} g/s remains, at the high-frequency noise floor of {floor:.4} g/s")
     };
     let stretches_after = stretches::find(data, &r, threshold(floor), 8);
-    let pred_final = measured.iter().zip(&r).map(|(m, r)| m - r).collect::<Vec<_>>();
+    let pred_final = measured
+        .iter()
+        .zip(&r)
+        .map(|(m, r)| m - r)
+        .collect::<Vec<_>>();
     plots.after = one_hz(data, &pred_final);
     let report = Report {
         baseline_rmse_gps: baseline_rmse,
@@ -339,7 +421,12 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
         unexplained,
         ambiguous,
         ambiguity_notes: notes,
-        started_with: vehicle.effects.active().iter().map(|e| e.name().to_string()).collect(),
+        started_with: vehicle
+            .effects
+            .active()
+            .iter()
+            .map(|e| e.name().to_string())
+            .collect(),
         noise_floor_gps: floor,
         verdict,
         ladder,
@@ -375,7 +462,11 @@ impl Report {
             "diagnose: {} trip(s), {} steps; started with {}\n",
             self.trips,
             self.steps,
-            if self.started_with.is_empty() { "all effects off".into() } else { self.started_with.join(", ") }
+            if self.started_with.is_empty() {
+                "all effects off".into()
+            } else {
+                self.started_with.join(", ")
+            }
         ));
         if let Some(st) = self.stretches_before.first() {
             s.push_str(&format!(
@@ -391,7 +482,11 @@ impl Report {
             ));
         }
         for a in &self.added {
-            let params: Vec<String> = a.parameters.iter().map(|(k, v)| format!("{k} = {v:.3}")).collect();
+            let params: Vec<String> = a
+                .parameters
+                .iter()
+                .map(|(k, v)| format!("{k} = {v:.3}"))
+                .collect();
             s.push_str(&format!(
                 "  found {:<22} {}  (BIC drop {:.0}, {:.0} % of the residual explained out of sample)\n",
                 a.effect,

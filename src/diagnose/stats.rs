@@ -34,6 +34,57 @@ pub fn effective_n(n: usize, rho1: f64) -> f64 {
     (n as f64 * (1.0 - rho1) / (1.0 + rho1)).clamp(10.0_f64.min(n as f64), n as f64)
 }
 
+/// Lags (steps) at which the autocorrelation function is sampled for the integrated
+/// autocorrelation time: roughly geometric, from 0.1 s to 5 min at 10 Hz.
+const ACF_LAGS: [usize; 18] = [
+    1, 2, 3, 5, 8, 13, 20, 32, 50, 80, 128, 200, 320, 500, 800, 1280, 2000, 3000,
+];
+
+/// Autocorrelation at lag k, pooled over trips (pairs never straddle two trips).
+fn acf(x: &[f64], bounds: &[usize], k: usize, mean: f64, var: f64) -> Option<f64> {
+    let (mut s, mut n) = (0.0, 0usize);
+    for w in bounds.windows(2) {
+        let seg = &x[w[0]..w[1]];
+        if seg.len() > k {
+            for i in k..seg.len() {
+                s += (seg[i] - mean) * (seg[i - k] - mean);
+            }
+            n += seg.len() - k;
+        }
+    }
+    (n > 0 && var > 0.0).then(|| s / n as f64 / var)
+}
+
+/// Effective sample size from the integrated autocorrelation time,
+/// τ = 1 + 2·Σ_k ρ_k (summed until ρ first falls below zero, interpolating between the sampled
+/// lags), n_eff = n/τ. A lag-1 correction alone undercounts persistence when white noise sits on
+/// a slow error: ρ₁ is diluted by the noise while the slow part stays correlated for minutes.
+pub fn effective_n_integrated(x: &[f64], bounds: &[usize]) -> f64 {
+    let n = x.len();
+    if n < 3 {
+        return n as f64;
+    }
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64;
+    let mut tau = 1.0;
+    let (mut k0, mut r0) = (0usize, 1.0f64);
+    for &k in &ACF_LAGS {
+        let Some(r) = acf(x, bounds, k, mean, var) else {
+            break;
+        };
+        let r = r.max(0.0);
+        // Σ_{j=k0+1..k} of the line from (k0, ρ(k0)) to (k, ρ(k)).
+        let m = (k - k0) as f64;
+        tau += 2.0 * (m * r0 + (r - r0) * (m + 1.0) / 2.0);
+        if r <= 0.0 {
+            break;
+        }
+        (k0, r0) = (k, r);
+    }
+    let tau = tau.max(1.0);
+    (n as f64 / tau).clamp(10.0_f64.min(n as f64), n as f64)
+}
+
 /// Drop in BIC from adding k parameters that take the residual sum of squares from rss0 to
 /// rss1, with effective sample size n_eff: ΔBIC = n_eff·ln(rss0/rss1) − k·ln(n_eff).
 pub fn bic_drop(rss0: f64, rss1: f64, k: usize, n_eff: f64) -> f64 {
@@ -116,9 +167,29 @@ mod tests {
         let rho = lag1_autocorrelation(&x);
         assert!(rho.abs() < 0.03);
         // A slow sine on top does not move the floor.
-        let y: Vec<f64> = x.iter().enumerate().map(|(i, v)| v + 0.3 * (i as f64 / 500.0).sin()).collect();
+        let y: Vec<f64> = x
+            .iter()
+            .enumerate()
+            .map(|(i, v)| v + 0.3 * (i as f64 / 500.0).sin())
+            .collect();
         assert!((noise_floor(&y, &b) - 0.05).abs() < 0.003);
         assert!(effective_n(y.len(), lag1_autocorrelation(&y)) < 2000.0);
+        // White noise: about n. A slow random-telegraph error under the noise: far fewer.
+        let ne = effective_n_integrated(&x, &b);
+        assert!(ne > 0.8 * x.len() as f64, "{ne}");
+        let mut state = 1.0;
+        let z: Vec<f64> = x
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                if i % 600 == 0 {
+                    state = -state;
+                }
+                v + 0.08 * state
+            })
+            .collect();
+        let nz = effective_n_integrated(&z, &b);
+        assert!(nz < 100.0, "{nz}");
     }
 
     #[test]

@@ -34,7 +34,9 @@ pub fn find(data: &Dataset, residual: &[f64], threshold_gps: f64, max: usize) ->
     let mut out = Vec::new();
     for (t, trip) in data.trips.iter().enumerate() {
         // Indices of measured steps in this trip, to map flattened positions to ticks.
-        let ticks: Vec<usize> = (0..trip.measured_gps.len()).filter(|&i| trip.measured_gps[i].is_finite()).collect();
+        let ticks: Vec<usize> = (0..trip.measured_gps.len())
+            .filter(|&i| trip.measured_gps[i].is_finite())
+            .collect();
         let (a, b) = (bounds[t], bounds[t + 1]);
         let mut i = a;
         while i < b {
@@ -97,7 +99,11 @@ fn describe(trip: &crate::diagnose::dataset::Trip, ticks: &[usize]) -> String {
             words.push(format!("descending ({:.1} %)", 100.0 * g));
         }
     }
-    let ac = ticks.iter().filter(|&&i| trip.inputs[i].ac_on == Some(true)).count() as f64 / n;
+    let ac = ticks
+        .iter()
+        .filter(|&&i| trip.inputs[i].ac_on == Some(true))
+        .count() as f64
+        / n;
     if ac > 0.5 {
         words.push(format!("A/C on ({:.0} % of the time)", 100.0 * ac));
     }
@@ -105,7 +111,9 @@ fn describe(trip: &crate::diagnose::dataset::Trip, ticks: &[usize]) -> String {
     let minutes = (trip.time_s[ticks[0]] - t0) / 60.0;
     let coolant = mean(&|i| trip.inputs[i].coolant_c);
     match coolant {
-        Some(c) if c < 60.0 => words.push(format!("{minutes:.0} min after start, coolant {c:.0} °C (cold)")),
+        Some(c) if c < 60.0 => words.push(format!(
+            "{minutes:.0} min after start, coolant {c:.0} °C (cold)"
+        )),
         None if minutes < 10.0 => words.push(format!("{minutes:.0} min after start")),
         _ => {}
     }

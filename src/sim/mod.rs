@@ -7,5 +7,5 @@ pub mod run;
 pub mod scenario;
 
 pub use cycles::Cycle;
-pub use run::{simulate, write_csv, EnergyLedger, SimRecord, SimResult};
+pub use run::{simulate, to_trace, write_csv, EnergyLedger, SimRecord, SimResult};
 pub use scenario::Scenario;

@@ -10,6 +10,7 @@ use std::io::Write;
 use crate::estimator::{Estimate, Estimator, EstimatorConfig, Inputs, Mode};
 use crate::model::ambient::standard_pressure_pa;
 use crate::model::Vehicle;
+use crate::signals::{Channel, Trace};
 use crate::sim::rng::Rng;
 use crate::sim::scenario::Scenario;
 
@@ -250,4 +251,35 @@ pub fn write_csv(records: &[SimRecord], out: &mut dyn Write) -> std::io::Result<
         )?;
     }
     Ok(())
+}
+
+/// The simulated trip as a trace, as if read back from the CSV a logger wrote; `omit` leaves
+/// out channels the logger did not record (no thermocouples, no barometer, ...).
+pub fn to_trace(records: &[SimRecord], origin: &str, omit: &[Channel]) -> Trace {
+    let mut t = Trace::new(origin);
+    for r in records {
+        t.rows += 1;
+        for (ch, v) in [
+            (Channel::Speed, r.speed_kph),
+            (Channel::EngineRpm, r.engine_rpm),
+            (Channel::Pedal, r.pedal_pct),
+            (Channel::Gear, r.gear as f64),
+            (Channel::EngineTorque, r.engine_torque_nm),
+            (Channel::Coolant, r.coolant_c),
+            (Channel::Oil, r.oil_c),
+            (Channel::TransOil, r.trans_oil_c),
+            (Channel::Catalyst, r.catalyst_c),
+            (Channel::Ambient, r.ambient_c),
+            (Channel::Baro, r.baro_kpa),
+            (Channel::Elevation, r.elevation_m),
+            (Channel::Grade, r.grade_pct),
+            (Channel::AcOn, f64::from(u8::from(r.ac_on))),
+            (Channel::FuelRate, r.fuel_rate_gps),
+        ] {
+            if !omit.contains(&ch) {
+                t.push(ch, r.time_s, v);
+            }
+        }
+    }
+    t
 }
