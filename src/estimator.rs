@@ -411,9 +411,14 @@ impl Estimator {
         let gps = |o: &ChainOut| o.engine.fuel_w * gps_per_w;
         let fuel_gps = gps(&out);
 
-        // Attribution: the fuel each active effect adds, by leaving it out of the same step.
-        let mut effect_fuel_gps = [0.0; EFFECT_COUNT];
+        // Attribution: the fuel each active effect adds, by leaving it out of the same step;
+        // and the fuel with the unmeasured wind band as tail and head wind. The variants are
+        // gathered first and evaluated in one tight loop, so their independent divisions overlap.
         let drag_at = |rho: f64, wind: f64| drag_w(&v.body, rho, mean_v, wind);
+        const LANES: usize = EFFECT_COUNT + 2;
+        let mut lanes = [(ctx, base); LANES];
+        let mut slot = [usize::MAX; LANES];
+        let mut n = 0;
         for e in Effect::ALL {
             if !fx.enabled(e) {
                 continue;
@@ -443,18 +448,25 @@ impl Estimator {
                 }
             }
             if xi != base || ci != ctx {
-                effect_fuel_gps[e.index()] = fuel_gps - gps(&chain(v, conv, &ci, &xi));
+                lanes[n] = (ci, xi);
+                slot[n] = e.index();
+                n += 1;
             }
         }
         let band = fx.wind.band_kph / 3.6;
-        let band_at = |w: f64| {
-            let xi = ChainInputs {
-                wheel_w: road.total_with_drag_w(drag_at(rho, wind + w)),
-                ..base
-            };
-            gps(&chain(v, conv, &ctx, &xi))
-        };
-        let wind_band_gps = (band_at(-band), band_at(band));
+        for w in [-band, band] {
+            lanes[n].1.wheel_w = road.total_with_drag_w(drag_at(rho, wind + w));
+            n += 1;
+        }
+        let mut lane_gps = [0.0; LANES];
+        for k in 0..n {
+            lane_gps[k] = chain(v, conv, &lanes[k].0, &lanes[k].1).engine.fuel_w * gps_per_w;
+        }
+        let mut effect_fuel_gps = [0.0; EFFECT_COUNT];
+        for k in 0..n - 2 {
+            effect_fuel_gps[slot[k]] = fuel_gps - lane_gps[k];
+        }
+        let wind_band_gps = (lane_gps[n - 2], lane_gps[n - 1]);
 
         // Thermal nodes.
         let heat = HeatSources {

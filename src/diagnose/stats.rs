@@ -15,25 +15,6 @@ pub fn rms(x: &[f64]) -> f64 {
     }
 }
 
-/// Lag-1 autocorrelation ρ₁ = Σ(x_t − x̄)(x_{t−1} − x̄) / Σ(x_t − x̄)².
-pub fn lag1_autocorrelation(x: &[f64]) -> f64 {
-    if x.len() < 3 {
-        return 0.0;
-    }
-    let mean = x.iter().sum::<f64>() / x.len() as f64;
-    let den: f64 = x.iter().map(|v| (v - mean).powi(2)).sum();
-    if den <= 0.0 {
-        return 0.0;
-    }
-    let num: f64 = x.windows(2).map(|w| (w[0] - mean) * (w[1] - mean)).sum();
-    (num / den).clamp(-0.99, 0.999)
-}
-
-/// Effective sample size of an AR(1)-like series, n·(1 − ρ₁)/(1 + ρ₁), at least 10.
-pub fn effective_n(n: usize, rho1: f64) -> f64 {
-    (n as f64 * (1.0 - rho1) / (1.0 + rho1)).clamp(10.0_f64.min(n as f64), n as f64)
-}
-
 /// Lags (steps) at which the autocorrelation function is sampled for the integrated
 /// autocorrelation time: roughly geometric, from 0.1 s to 5 min at 10 Hz.
 const ACF_LAGS: [usize; 18] = [
@@ -59,6 +40,7 @@ fn acf(x: &[f64], bounds: &[usize], k: usize, mean: f64, var: f64) -> Option<f64
 /// τ = 1 + 2·Σ_k ρ_k (summed until ρ first falls below zero, interpolating between the sampled
 /// lags), n_eff = n/τ. A lag-1 correction alone undercounts persistence when white noise sits on
 /// a slow error: ρ₁ is diluted by the noise while the slow part stays correlated for minutes.
+/// At least 10.
 pub fn effective_n_integrated(x: &[f64], bounds: &[usize]) -> f64 {
     let n = x.len();
     if n < 3 {
@@ -164,8 +146,6 @@ mod tests {
         let x: Vec<f64> = (0..20_000).map(|_| 0.05 * r.normal()).collect();
         let b = [0, x.len()];
         assert!((noise_floor(&x, &b) - 0.05).abs() < 0.002);
-        let rho = lag1_autocorrelation(&x);
-        assert!(rho.abs() < 0.03);
         // A slow sine on top does not move the floor.
         let y: Vec<f64> = x
             .iter()
@@ -173,7 +153,7 @@ mod tests {
             .map(|(i, v)| v + 0.3 * (i as f64 / 500.0).sin())
             .collect();
         assert!((noise_floor(&y, &b) - 0.05).abs() < 0.003);
-        assert!(effective_n(y.len(), lag1_autocorrelation(&y)) < 2000.0);
+        assert!(effective_n_integrated(&y, &b) < 2000.0);
         // White noise: about n. A slow random-telegraph error under the noise: far fewer.
         let ne = effective_n_integrated(&x, &b);
         assert!(ne > 0.8 * x.len() as f64, "{ne}");

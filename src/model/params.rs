@@ -331,18 +331,23 @@ impl Vehicle {
             value: format!("{value}"),
             why: why.to_string(),
         };
+        // No vehicle quantity here reaches 10⁹ in its unit; larger is a typo or garbage.
         let positive = |key: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
+            if v.is_finite() && v > 0.0 && v < 1e9 {
                 Ok(())
             } else {
-                Err(err(key, v, "must be a finite number above zero"))
+                Err(err(key, v, "must be a number above zero (and below 1e9)"))
             }
         };
         let non_negative = |key: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 {
+            if v.is_finite() && (0.0..1e9).contains(&v) {
                 Ok(())
             } else {
-                Err(err(key, v, "must be a finite number, zero or above"))
+                Err(err(
+                    key,
+                    v,
+                    "must be a number, zero or above (and below 1e9)",
+                ))
             }
         };
         let fraction = |key: &str, v: f64| {

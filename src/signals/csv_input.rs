@@ -216,6 +216,38 @@ fn conversion(name: &str, unit: &str, density_kg_per_l: f64) -> Option<(f64, f64
 const MAX_WARNINGS: usize = 50;
 /// Longest accepted file (bytes): a hostile file must not exhaust memory.
 const MAX_FILE_BYTES: u64 = 2 << 30;
+/// Longest accepted line (bytes): a file without line breaks must not be read into one record.
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// A reader that fails once a line grows longer than a limit, so that the CSV parser never
+/// buffers an unbounded record.
+struct LineLimit<R> {
+    inner: R,
+    since_newline: usize,
+    limit: usize,
+    line: usize,
+}
+
+impl<R: std::io::Read> std::io::Read for LineLimit<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        for &b in &buf[..n] {
+            if b == b'\n' {
+                self.since_newline = 0;
+                self.line += 1;
+            } else {
+                self.since_newline += 1;
+                if self.since_newline > self.limit {
+                    return Err(std::io::Error::new(
+                        std::io::ErrorKind::InvalidData,
+                        format!("line {} is longer than {} bytes", self.line, self.limit),
+                    ));
+                }
+            }
+        }
+        Ok(n)
+    }
+}
 
 /// Reads a CSV file through `map` into a trace of timed samples.
 pub fn read_csv(
@@ -260,10 +292,16 @@ pub fn read_csv_from<R: std::io::Read>(
         path: origin.to_string(),
         message,
     };
+    let limited = LineLimit {
+        inner: reader,
+        since_newline: 0,
+        limit: MAX_LINE_BYTES,
+        line: 1,
+    };
     let mut rdr = csv::ReaderBuilder::new()
         .flexible(true)
         .trim(csv::Trim::All)
-        .from_reader(reader);
+        .from_reader(limited);
     let headers = rdr
         .headers()
         .map_err(|e| fmt(format!("line 1: cannot read the header: {e}")))?
@@ -324,6 +362,14 @@ pub fn read_csv_from<R: std::io::Read>(
         match rdr.read_record(&mut record) {
             Ok(false) => break,
             Ok(true) => {}
+            Err(e) if e.is_io_error() => {
+                // A read error or an over-long line: keep what was read so far.
+                warn(
+                    &mut trace,
+                    format!("after line {line}: reading stopped: {e}; the rows before are kept"),
+                );
+                break;
+            }
             Err(e) => {
                 line += 1;
                 warn(
@@ -416,6 +462,19 @@ mod tests {
             .warnings
             .iter()
             .any(|w| w.contains("coolant_c") && w.contains("999")));
+    }
+
+    #[test]
+    fn an_endless_line_stops_reading_but_keeps_the_rows_before() {
+        let mut text = String::from("time_s,speed_kph\n0,1\n0.1,2\n");
+        text.push_str(&"9".repeat(MAX_LINE_BYTES + 10));
+        let t = read_csv_from(text.as_bytes(), "t.csv", &ColumnMap::canonical(), 0.745).unwrap();
+        assert_eq!(t.rows, 2);
+        assert!(
+            t.warnings.iter().any(|w| w.contains("longer than")),
+            "{:?}",
+            t.warnings
+        );
     }
 
     #[test]
