@@ -9,6 +9,7 @@ pub mod cli;
 pub mod diagnose;
 pub mod estimator;
 pub mod model;
+pub mod persist;
 pub mod replay;
 pub mod signals;
 pub mod sim;

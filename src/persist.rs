@@ -1,0 +1,190 @@
+//! The thermal state kept across restarts: saved every few seconds, atomically (write a
+//! temporary file, fsync it, rename it over the old one, fsync the directory), so a logger that
+//! loses power mid-write keeps either the old state or the new one, never a torn file. On start
+//! the saved temperatures are cooled by the time parked (soak), so a restart after a short stop
+//! starts warm and one after a night starts cold.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::model::params::Thermal;
+use crate::model::thermal::ThermalState;
+
+/// What is saved.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SavedState {
+    /// Wall-clock time of the save (Unix seconds).
+    pub saved_unix_s: f64,
+    /// Ambient temperature at the save (°C), for the soak.
+    pub ambient_c: f64,
+    pub coolant_c: f64,
+    pub oil_c: f64,
+    pub catalyst_c: f64,
+    pub trans_oil_c: f64,
+}
+
+impl SavedState {
+    /// A record of `s` at time `now_unix_s`.
+    pub fn new(s: &ThermalState, ambient_c: f64, now_unix_s: f64) -> Self {
+        SavedState {
+            saved_unix_s: now_unix_s,
+            ambient_c,
+            coolant_c: s.coolant_c,
+            oil_c: s.oil_c,
+            catalyst_c: s.catalyst_c,
+            trans_oil_c: s.trans_oil_c,
+        }
+    }
+
+    /// The saved nodes.
+    pub fn state(&self) -> ThermalState {
+        ThermalState {
+            coolant_c: self.coolant_c,
+            oil_c: self.oil_c,
+            catalyst_c: self.catalyst_c,
+            trans_oil_c: self.trans_oil_c,
+        }
+    }
+
+    /// The start state after parking until `now_unix_s` (soak cooling towards the saved
+    /// ambient, or `ambient_now_c` when known). A clock that went backwards counts as no time.
+    pub fn start_state(
+        &self,
+        p: &Thermal,
+        now_unix_s: f64,
+        ambient_now_c: Option<f64>,
+    ) -> ThermalState {
+        let parked = (now_unix_s - self.saved_unix_s).max(0.0);
+        self.state()
+            .soak(p, ambient_now_c.unwrap_or(self.ambient_c), parked)
+    }
+}
+
+/// Why a saved state could not be read; the daemon then starts from the vehicle's defaults.
+#[derive(Debug, thiserror::Error)]
+pub enum PersistError {
+    #[error("cannot read the saved thermal state {path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("the saved thermal state {path} is damaged ({message}); starting from the vehicle's defaults")]
+    Damaged { path: String, message: String },
+}
+
+/// Writes `state` to `path` atomically and durably.
+pub fn save(path: &Path, state: &SavedState) -> std::io::Result<()> {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let tmp: PathBuf = dir.join(format!(
+        ".{}.tmp",
+        path.file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("thermal-state")
+    ));
+    let text = toml::to_string(state).map_err(std::io::Error::other)?;
+    {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(text.as_bytes())?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)?;
+    // The rename itself is durable only once the directory is synced.
+    if let Ok(d) = std::fs::File::open(dir) {
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
+
+/// Reads a saved state; `Ok(None)` when there is none yet.
+pub fn load(path: &Path) -> Result<Option<SavedState>, PersistError> {
+    let p = path.display().to_string();
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(source) => return Err(PersistError::Io { path: p, source }),
+    };
+    let s: SavedState = toml::from_str(&text).map_err(|e| PersistError::Damaged {
+        path: p.clone(),
+        message: e.to_string().trim_end().to_string(),
+    })?;
+    let ok = [
+        s.saved_unix_s,
+        s.ambient_c,
+        s.coolant_c,
+        s.oil_c,
+        s.catalyst_c,
+        s.trans_oil_c,
+    ]
+    .iter()
+    .all(|v| v.is_finite())
+        && [s.coolant_c, s.oil_c, s.trans_oil_c, s.ambient_c]
+            .iter()
+            .all(|t| (-60.0..=200.0).contains(t))
+        && (-60.0..=1200.0).contains(&s.catalyst_c);
+    if !ok {
+        return Err(PersistError::Damaged {
+            path: p,
+            message: "a temperature is outside its physical range".into(),
+        });
+    }
+    Ok(Some(s))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::Vehicle;
+
+    fn thermal() -> Thermal {
+        Vehicle::from_toml(
+            include_str!("../config/vehicles/ford-fusion-2011.toml"),
+            "fusion",
+        )
+        .unwrap()
+        .thermal
+    }
+
+    #[test]
+    fn round_trip_and_soak() {
+        let dir = std::env::temp_dir().join(format!("fueltwin-persist-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("thermal.toml");
+        assert!(load(&path).unwrap().is_none());
+        let hot = ThermalState {
+            coolant_c: 90.0,
+            oil_c: 100.0,
+            catalyst_c: 550.0,
+            trans_oil_c: 80.0,
+        };
+        let s = SavedState::new(&hot, 20.0, 1_000_000.0);
+        save(&path, &s).unwrap();
+        let back = load(&path).unwrap().unwrap();
+        assert_eq!(back, s);
+        let p = thermal();
+        // Ten minutes parked: the block is still warm, the catalyst has cooled a lot.
+        let ten_min = back.start_state(&p, 1_000_600.0, None);
+        assert!(
+            ten_min.coolant_c > 80.0 && ten_min.coolant_c < 90.0,
+            "{ten_min:?}"
+        );
+        assert!(ten_min.catalyst_c < 400.0, "{ten_min:?}");
+        // A day parked: back to ambient.
+        let night = back.start_state(&p, 1_090_000.0, Some(10.0));
+        assert!((night.coolant_c - 10.0).abs() < 1.0, "{night:?}");
+        // A clock that went backwards: no soak.
+        assert_eq!(back.start_state(&p, 999_000.0, None), hot);
+        // A damaged file is reported, not trusted.
+        std::fs::write(&path, "coolant_c = 9e9\n").unwrap();
+        assert!(load(&path).unwrap_err().to_string().contains("damaged"));
+        std::fs::write(&path, b"\xff\x00garbage").unwrap();
+        assert!(load(&path).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
