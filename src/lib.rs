@@ -14,3 +14,4 @@ pub mod replay;
 pub mod signals;
 pub mod sim;
 pub mod stream;
+pub mod watch;

@@ -28,6 +28,8 @@ pub struct StreamJson {
     pub residual_gps: Option<f64>,
     pub fuel_measured_g: f64,
     pub fuel_predicted_g: f64,
+    /// Predicted fuel over the steps that had a measurement (g): the base of the running error.
+    pub fuel_predicted_matched_g: f64,
     pub mpg_measured: Option<f64>,
     pub mpg_predicted: Option<f64>,
     pub coolant_model_c: f64,
@@ -62,6 +64,7 @@ impl StreamRecord {
             residual_gps: e.residual_gps,
             fuel_measured_g: e.fuel_measured_g,
             fuel_predicted_g: e.fuel_predicted_g,
+            fuel_predicted_matched_g: e.fuel_predicted_matched_g,
             mpg_measured: e.mpg_measured,
             mpg_predicted: e.mpg_predicted,
             coolant_model_c: e.modelled.coolant_c,

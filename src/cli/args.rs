@@ -24,6 +24,8 @@ pub enum Command {
     Diagnose(crate::cli::diagnose::DiagnoseArgs),
     /// Decoded signals of a candump log, line for line as `cantools decode` prints them.
     Decode(crate::cli::decode::DecodeArgs),
+    /// Live residuals in the terminal, from the daemon or from a file.
+    Watch(crate::cli::watch::WatchArgs),
     /// The whole story on bundled data: no arguments, no files, no CAN hardware.
     Demo,
 }

@@ -8,6 +8,7 @@ pub mod diagnose;
 pub mod replay;
 pub mod resolve;
 pub mod simulate;
+pub mod watch;
 
 pub use args::{Cli, Command};
 
@@ -18,6 +19,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Simulate(a) => simulate::run(&a),
         Command::Diagnose(a) => diagnose::run(&a),
         Command::Decode(a) => decode::run(&a),
+        Command::Watch(a) => watch::run(&a),
         Command::Demo => demo::run(),
     }
 }
