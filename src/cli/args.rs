@@ -26,6 +26,8 @@ pub enum Command {
     Decode(crate::cli::decode::DecodeArgs),
     /// Live residuals in the terminal, from the daemon or from a file.
     Watch(crate::cli::watch::WatchArgs),
+    /// Fit vehicle parameters to measured tests.
+    Calibrate(crate::cli::calibrate::CalibrateArgs),
     /// The whole story on bundled data: no arguments, no files, no CAN hardware.
     Demo,
 }

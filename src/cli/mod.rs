@@ -2,6 +2,7 @@
 //! [`run`].
 
 pub mod args;
+pub mod calibrate;
 pub mod decode;
 pub mod demo;
 pub mod diagnose;
@@ -20,6 +21,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Diagnose(a) => diagnose::run(&a),
         Command::Decode(a) => decode::run(&a),
         Command::Watch(a) => watch::run(&a),
+        Command::Calibrate(a) => calibrate::run(&a),
         Command::Demo => demo::run(),
     }
 }

@@ -1,0 +1,271 @@
+//! `fueltwin calibrate`: fits vehicle parameters to measured tests, checks the data first,
+//! optionally validates by leave-one-out, prints and writes the report, and writes the fitted
+//! vehicle file with its comments kept.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+
+use crate::calibrate::checks::{self, Finding, Severity};
+use crate::calibrate::objective::{TestCase, Weights};
+use crate::calibrate::params::{parse_list, DEFAULT_PARAMS};
+use crate::calibrate::report::{today_utc, Report};
+use crate::calibrate::vehicle_file::{self, Change, Written};
+use crate::calibrate::{self as cal, CalibrationOptions};
+use crate::cli::args::ModeArg;
+use crate::cli::resolve;
+use crate::estimator::{EstimatorConfig, Mode};
+use crate::model::thermal::ThermalState;
+use crate::replay::{load_trace, ReplayOptions};
+
+/// `fueltwin calibrate`.
+#[derive(Debug, clap::Args)]
+pub struct CalibrateArgs {
+    /// Measured tests: CSV files (canonical layout, or any layout with --inputs).
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Start vehicle: file or name (config/vehicles/NAME.toml, or built in).
+    #[arg(long)]
+    pub vehicle: String,
+    /// Column map for non-canonical CSV (config/inputs/NAME.toml, e.g. anl-d3).
+    #[arg(long)]
+    pub inputs: Option<String>,
+    /// Parameters to fit, comma-separated dotted paths as in the vehicle file, each optionally
+    /// with bounds as PATH:LOW:HIGH; `road_load_scale` scales the whole road load.
+    #[arg(long, value_delimiter = ',', default_values_t = DEFAULT_PARAMS.map(String::from))]
+    pub params: Vec<String>,
+    /// Write the report as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write the calibrated vehicle file (only when the fit is accepted).
+    #[arg(long)]
+    pub write_vehicle: Option<PathBuf>,
+    /// Also fit on all tests but one and predict that one, for each test in turn.
+    #[arg(long)]
+    pub validate: bool,
+    /// Ambient temperature where none is measured (°C); ANL D3 tests run at about 22 °C.
+    #[arg(long, default_value_t = 20.0)]
+    pub ambient_c: f64,
+    /// Start temperature of all thermal nodes where nothing is measured (°C); default from the
+    /// vehicle file's effects (start_c) or the ambient.
+    #[arg(long)]
+    pub start_c: Option<f64>,
+    /// Observer (default) or simulation mode.
+    #[arg(long, value_enum, default_value = "observer")]
+    pub mode: ModeArg,
+    /// Weight of each test's cumulative-fuel error against its 1 Hz fuel-rate residuals.
+    #[arg(long, default_value_t = Weights::default().cumulative)]
+    pub cumulative_weight: f64,
+    /// Most optimiser iterations.
+    #[arg(long, default_value_t = 60)]
+    pub max_iterations: usize,
+}
+
+/// The text of the start vehicle file, for editing in place.
+fn vehicle_text(spec: &str) -> Option<String> {
+    let path = Path::new(spec);
+    if path.extension().is_some() || path.components().count() > 1 {
+        return std::fs::read_to_string(path).ok();
+    }
+    let local = PathBuf::from(format!("config/vehicles/{spec}.toml"));
+    if let Ok(t) = std::fs::read_to_string(&local) {
+        return Some(t);
+    }
+    match spec {
+        "ford-fusion-2011" => Some(include_str!("../../config/vehicles/ford-fusion-2011.toml")),
+        "toyota-camry-2018" => Some(include_str!("../../config/vehicles/toyota-camry-2018.toml")),
+        _ => None,
+    }
+    .map(String::from)
+}
+
+fn write_json(path: &Option<PathBuf>, r: &Report) -> anyhow::Result<()> {
+    if let Some(p) = path {
+        std::fs::write(p, r.to_json()).with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    Ok(())
+}
+
+/// Runs `calibrate`.
+pub fn run(a: &CalibrateArgs) -> anyhow::Result<()> {
+    let vehicle = resolve::vehicle(Some(&a.vehicle))?;
+    let map = resolve::column_map(a.inputs.as_deref())?;
+    let params =
+        parse_list(&a.params.join(","), &vehicle).map_err(|e| anyhow::anyhow!("--params: {e}"))?;
+    if a.validate && a.files.len() < 2 {
+        anyhow::bail!("--validate (leave-one-out) needs at least two tests");
+    }
+    if !(a.cumulative_weight.is_finite() && a.cumulative_weight >= 0.0) {
+        anyhow::bail!("--cumulative-weight must be a number, zero or above");
+    }
+    let opts = ReplayOptions {
+        config: EstimatorConfig {
+            mode: if a.mode == ModeArg::Simulation {
+                Mode::Simulation
+            } else {
+                Mode::Observer
+            },
+            default_ambient_c: a.ambient_c,
+            start: a.start_c.map(ThermalState::uniform),
+        },
+        ..Default::default()
+    };
+    let mut tests = Vec::new();
+    for f in &a.files {
+        let trace = load_trace(f, &map, &vehicle)?;
+        tests.push(TestCase {
+            file: f.display().to_string(),
+            trace,
+            opts: opts.clone(),
+        });
+    }
+    let mut findings: Vec<Finding> = Vec::new();
+    let mut figures = Vec::new();
+    for t in &tests {
+        let (f, fig) = checks::check_test(t, &vehicle);
+        findings.extend(f);
+        figures.push(fig);
+    }
+    let bad = checks::errors(&findings);
+    if !bad.is_empty() {
+        write_json(
+            &a.json,
+            &Report::bad_data(&findings, &vehicle.name, &a.vehicle),
+        )?;
+        return Err(cal::CalibrateError::BadData(bad.into_iter().cloned().collect()).into());
+    }
+    let copts = CalibrationOptions {
+        weights: Weights {
+            rate: 1.0,
+            cumulative: a.cumulative_weight,
+        },
+        lm: crate::calibrate::lm::LmOptions {
+            max_iterations: a.max_iterations,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let fit = cal::fit(&tests, &vehicle, &params, &copts)?;
+    let loo = if a.validate {
+        Some(cal::leave_one_out(&tests, &vehicle, &params, &copts)?)
+    } else {
+        None
+    };
+    let warnings: Vec<Finding> = findings
+        .into_iter()
+        .filter(|f| f.severity == Severity::Warning)
+        .collect();
+    let report = Report::new(
+        &fit,
+        loo.as_deref(),
+        &warnings,
+        &figures,
+        &a.vehicle,
+        [copts.weights.rate, copts.weights.cumulative],
+    );
+    print!("{}", report.human());
+    std::io::Write::flush(&mut std::io::stdout())?;
+    write_json(&a.json, &report)?;
+    if !fit.accepted() {
+        anyhow::bail!(
+            "calibration refused ({} reason{} above){}",
+            fit.refusals.len(),
+            if fit.refusals.len() == 1 { "" } else { "s" },
+            if a.write_vehicle.is_some() {
+                "; no vehicle file written"
+            } else {
+                ""
+            }
+        );
+    }
+    if let Some(out) = &a.write_vehicle {
+        let date = today_utc();
+        let mut changes = Vec::new();
+        for spec in &params {
+            for key in spec.keys() {
+                if let (Some(old), Some(new)) = (vehicle.param(&key), fit.vehicle.param(&key)) {
+                    changes.push(Change { key, old, new });
+                }
+            }
+        }
+        let header = header_lines(a, &report);
+        let original = vehicle_text(&a.vehicle);
+        let (text, how) =
+            vehicle_file::write_text(original.as_deref(), &fit.vehicle, &changes, &header, &date);
+        std::fs::write(out, text).with_context(|| format!("cannot write {}", out.display()))?;
+        println!(
+            "wrote {}{}",
+            out.display(),
+            if how == Written::Serialised {
+                " (serialised whole: the original comments could not be kept)"
+            } else {
+                " (the original file with the fitted values; comments kept)"
+            }
+        );
+    }
+    Ok(())
+}
+
+/// The comment block at the top of the calibrated vehicle file.
+fn header_lines(a: &CalibrateArgs, r: &Report) -> Vec<String> {
+    let mut h = vec![format!(
+        "Fitted by `fueltwin calibrate` on {} from {} on {} test{}:",
+        r.date,
+        a.vehicle,
+        r.tests.len(),
+        if r.tests.len() == 1 { "" } else { "s" }
+    )];
+    for t in &r.tests {
+        h.push(format!(
+            "  {}: fuel error {:+.2} % -> {:+.2} %",
+            t.file, t.fuel_error_before_pct, t.fuel_error_pct
+        ));
+    }
+    h.push(format!(
+        "RMS fuel error over the tests {:.2} % -> {:.2} % (worst {:.2} %)",
+        r.rms_fuel_error_before_pct, r.rms_fuel_error_pct, r.worst_fuel_error_pct
+    ));
+    if let Some(l) = &r.leave_one_out {
+        h.push(format!(
+            "Leave-one-out: {} (RMS {:.2} %)",
+            l.tests
+                .iter()
+                .map(|t| format!(
+                    "{} {:+.2} %",
+                    Path::new(&t.file)
+                        .file_name()
+                        .map_or(t.file.clone(), |n| n.to_string_lossy().to_string()),
+                    t.fuel_error_pct
+                ))
+                .collect::<Vec<_>>()
+                .join(", "),
+            l.rms_fuel_error_pct
+        ));
+    }
+    for (name, v) in &r.params {
+        h.push(format!(
+            "  {name} = {} ± {} (was {})",
+            vehicle_file::format_value(*v, 6),
+            vehicle_file::format_value(r.uncertainty.get(name).copied().unwrap_or(0.0), 2),
+            vehicle_file::format_value(r.initial.get(name).copied().unwrap_or(f64::NAN), 6)
+        ));
+    }
+    h.push(
+        "Every other value is as in the original file; heat capacities are not fitted on hot-start tests without measured temperatures.".to_string(),
+    );
+    h.push(format!(
+        "Options: --ambient-c {}{}{}{}",
+        a.ambient_c,
+        a.start_c
+            .map_or(String::new(), |t| format!(" --start-c {t}")),
+        a.inputs
+            .as_ref()
+            .map_or(String::new(), |m| format!(" --inputs {m}")),
+        if a.mode == ModeArg::Simulation {
+            " --mode simulation"
+        } else {
+            ""
+        }
+    ));
+    h
+}
