@@ -400,5 +400,32 @@ fn watch_replay_under_tmux() {
     assert_terminal_sane(&tm);
     drop(tm);
 
+    // 3. SIGTERM (a logger shutting down, `kill`): the screen goes, the shell is sane.
+    let tm = Tmux::start("term", 100, 30, &dir);
+    let cmd = format!("{bin} watch --replay {} --speed 3", csv.display());
+    tm.type_text(&cmd, true);
+    tm.wait_for("the replay to start", wait, |s| s.contains("REPLAY ×3"));
+    let killed = Command::new("pkill")
+        .args([
+            "-TERM",
+            "-f",
+            &format!("watch --replay {} --speed 3", csv.display()),
+        ])
+        .status()
+        .expect("running pkill");
+    assert!(killed.success(), "pkill found no watch process");
+    let s = tm.wait_for("the prompt after SIGTERM", wait, |s| {
+        s.lines()
+            .filter(|l| l.starts_with(PROMPT.trim_end()))
+            .count()
+            >= 2
+    });
+    assert!(
+        !s.contains("signal age"),
+        "no panel left on the normal screen:\n{s}"
+    );
+    assert_terminal_sane(&tm);
+    drop(tm);
+
     let _ = std::fs::remove_dir_all(&dir);
 }

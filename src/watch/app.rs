@@ -319,6 +319,25 @@ pub fn restore_terminal() {
     }
 }
 
+/// Set by SIGTERM or SIGHUP: the event loop ends at its next turn and the terminal is restored
+/// on the normal path (a handler may only touch an atomic).
+static TERMINATE: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_terminate(_signal: libc::c_int) {
+    TERMINATE.store(true, Ordering::SeqCst);
+}
+
+/// Routes SIGTERM and SIGHUP (a closed terminal, `kill`, a logger shutting down) to an orderly
+/// exit, so the terminal is never left in raw mode.
+fn catch_termination() {
+    let handler = on_terminate as extern "C" fn(libc::c_int) as libc::sighandler_t;
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGTERM, handler);
+        libc::signal(libc::SIGHUP, handler);
+    }
+}
+
 /// Runs `watch` until the user quits.
 pub fn run(cfg: AppConfig) -> anyhow::Result<()> {
     if !std::io::stdout().is_terminal() {
@@ -328,6 +347,7 @@ pub fn run(cfg: AppConfig) -> anyhow::Result<()> {
     let mut app = App::new(cfg.stale_after_s, cfg.label, cfg.markers, live_source);
     let ctl = Arc::new(Control::default());
     let (tx, rx) = mpsc::channel();
+    catch_termination();
     let guard = TerminalGuard::enter()?;
     let mut terminal = Terminal::new(CrosstermBackend::new(std::io::stdout()))?;
     terminal.clear()?;
@@ -351,6 +371,9 @@ fn event_loop(
     let mut dirty = true;
     let mut gone = false;
     loop {
+        if TERMINATE.load(Ordering::SeqCst) {
+            return Ok(());
+        }
         for _ in 0..MAX_EVENTS_PER_TURN {
             match rx.try_recv() {
                 Ok(ev) => {
