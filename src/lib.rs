@@ -7,6 +7,7 @@
 pub mod calibrate;
 pub mod can;
 pub mod cli;
+pub mod daemon;
 pub mod diagnose;
 pub mod estimator;
 pub mod model;

@@ -119,14 +119,26 @@ impl Summary {
     }
 }
 
-/// Reads a recorded file into a trace: CSV through a column map.
+/// Reads a recorded file into a trace: CSV through a column map, candump logs (`.log`) through
+/// the built-in signal map (`config/fueltwin.toml`).
 pub fn load_trace(path: &Path, map: &ColumnMap, vehicle: &Vehicle) -> anyhow::Result<Trace> {
+    load_trace_with(path, map, vehicle, None)
+}
+
+/// As [`load_trace`], with the signal map for candump logs given (`None`: the built-in one).
+pub fn load_trace_with(
+    path: &Path,
+    map: &ColumnMap,
+    vehicle: &Vehicle,
+    can: Option<&std::sync::Arc<crate::signals::can_map::CanMap>>,
+) -> anyhow::Result<Trace> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .unwrap_or("")
         .to_ascii_lowercase();
     match ext.as_str() {
+        "log" => crate::signals::can_map::load_log_trace(path, vehicle, can),
         "csv" | "txt" | "" => Ok(read_csv(path, map, vehicle.fuel.density_kg_per_l)?),
         other => anyhow::bail!(
             "{}: unknown file type `.{other}`; replay reads CSV files (.csv) and candump logs (.log)",

@@ -16,7 +16,8 @@ pub struct Cli {
 /// The commands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Run the estimator over CSV files as fast as it can and summarise.
+    /// Run the estimator over CSV files or candump logs as fast as it can and summarise; or play
+    /// a candump log onto a CAN interface (--to-can).
     Replay(ReplayArgs),
     /// Make a synthetic trip: the model run forward as the "truth" vehicle.
     Simulate(SimulateArgs),
@@ -28,6 +29,8 @@ pub enum Command {
     Watch(crate::cli::watch::WatchArgs),
     /// Fit vehicle parameters to measured tests.
     Calibrate(crate::cli::calibrate::CalibrateArgs),
+    /// The daemon: SocketCAN in, estimates out, every 100 ms.
+    Run(crate::cli::run::RunArgs),
     /// The whole story on bundled data: no arguments, no files, no CAN hardware.
     Demo,
 }
@@ -44,9 +47,19 @@ pub enum ModeArg {
 /// `fueltwin replay`.
 #[derive(Debug, clap::Args)]
 pub struct ReplayArgs {
-    /// CSV files (canonical layout, or any layout with --inputs).
+    /// CSV files (canonical layout, or any layout with --inputs) or candump logs (.log).
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
+    /// Signal map for candump logs (config/fueltwin.toml layout); default the built-in one.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Play the candump log onto CAN instead: IFACE (every frame there) or IFACE=LOGIFACE
+    /// pairs as canplayer takes them; repeat for several.
+    #[arg(long = "to-can", value_name = "IFACE")]
+    pub to_can: Vec<String>,
+    /// Playback speed with --to-can (2 = twice as fast).
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
     /// Vehicle file or name (config/vehicles/NAME.toml).
     #[arg(long)]
     pub vehicle: Option<String>,
@@ -115,7 +128,10 @@ pub struct SimulateArgs {
     /// Vehicle the truth is made from (file or name); default the Fusion.
     #[arg(long, alias = "vehicle")]
     pub truth_vehicle: Option<String>,
-    /// Output file (.csv).
+    /// Output file: canonical CSV (.csv) or a candump log of both buses (.log).
     #[arg(long)]
     pub out: PathBuf,
+    /// Signal map (buses, interfaces, DBCs) for a .log output; default the built-in one.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
 }

@@ -8,7 +8,9 @@ pub mod demo;
 pub mod diagnose;
 pub mod replay;
 pub mod resolve;
+pub mod run;
 pub mod simulate;
+pub mod to_can;
 pub mod watch;
 
 pub use args::{Cli, Command};
@@ -22,6 +24,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Decode(a) => decode::run(&a),
         Command::Watch(a) => watch::run(&a),
         Command::Calibrate(a) => calibrate::run(&a),
+        Command::Run(a) => run::run(&a),
         Command::Demo => demo::run(),
     }
 }

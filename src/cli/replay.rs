@@ -9,12 +9,25 @@ use crate::cli::args::{ModeArg, ReplayArgs};
 use crate::cli::resolve;
 use crate::estimator::{EstimatorConfig, Mode};
 use crate::model::thermal::ThermalState;
-use crate::replay::{load_trace, replay_trace, ReplayOptions, Summary};
+use crate::replay::{load_trace_with, replay_trace, ReplayOptions, Summary};
 use crate::stream::CsvStream;
 
 /// Runs `replay`.
 pub fn run(a: &ReplayArgs) -> anyhow::Result<()> {
-    let mut vehicle = resolve::vehicle(a.vehicle.as_deref())?;
+    if !a.to_can.is_empty() {
+        return crate::cli::to_can::run(a);
+    }
+    if a.speed != 1.0 {
+        anyhow::bail!("--speed only applies with --to-can");
+    }
+    let can = match &a.config {
+        Some(p) => Some(crate::daemon::config::Config::load(p)?),
+        None => None,
+    };
+    let mut vehicle = match (&a.vehicle, &can) {
+        (None, Some(c)) => c.vehicle.clone(),
+        _ => resolve::vehicle(a.vehicle.as_deref())?,
+    };
     if a.baseline {
         vehicle.effects.all_off();
     }
@@ -42,7 +55,7 @@ pub fn run(a: &ReplayArgs) -> anyhow::Result<()> {
     let mut total = Summary::default();
     let mut io_err = None;
     for file in &a.files {
-        let trace = load_trace(file, &map, &vehicle)?;
+        let trace = load_trace_with(file, &map, &vehicle, can.as_ref().map(|c| &c.map))?;
         for w in &trace.warnings {
             eprintln!("warning: {w}");
         }

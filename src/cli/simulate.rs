@@ -1,4 +1,4 @@
-//! `fueltwin simulate`: a synthetic trip to canonical CSV.
+//! `fueltwin simulate`: a synthetic trip to canonical CSV or a candump log.
 
 use std::io::BufWriter;
 
@@ -51,14 +51,26 @@ pub fn run(a: &SimulateArgs) -> anyhow::Result<()> {
     let vehicle = resolve::vehicle(a.truth_vehicle.as_deref())?;
     let sc = scenario(a)?;
     let ext = a.out.extension().and_then(|e| e.to_str()).unwrap_or("");
-    if ext != "csv" {
-        anyhow::bail!("{}: simulate writes CSV (.csv)", a.out.display());
+    if ext != "csv" && ext != "log" {
+        anyhow::bail!(
+            "{}: simulate writes CSV (.csv) or a candump log (.log)",
+            a.out.display()
+        );
+    }
+    if a.config.is_some() && ext != "log" {
+        anyhow::bail!("--config only applies to a candump log (.log) output");
     }
     let r = simulate(&vehicle, &sc);
     let f = std::fs::File::create(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
     let mut w = BufWriter::new(f);
-    write_csv(&r.records, &mut w).with_context(|| format!("cannot write {}", a.out.display()))?;
+    if ext == "log" {
+        crate::sim::candump_out::write_file(&r.records, a.config.as_deref(), &vehicle, &mut w)
+            .with_context(|| format!("cannot write {}", a.out.display()))?;
+    } else {
+        write_csv(&r.records, &mut w)
+            .with_context(|| format!("cannot write {}", a.out.display()))?;
+    }
     println!(
         "{}: {} on {}, {:.2} km, {:.0} s, truth {:.1} g = {:.2} mpg{}",
         a.out.display(),

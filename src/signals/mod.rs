@@ -1,8 +1,10 @@
 //! Which source column (or, with the CAN layer, which DBC signal) feeds which model input; units;
 //! resampling to the 10 Hz grid; staleness.
 
+pub mod can_map;
 pub mod channel;
 pub mod csv_input;
+pub mod flow_meter;
 pub mod trace;
 
 pub use channel::{Channel, CHANNEL_COUNT};

@@ -1,6 +1,7 @@
 //! Synthetic trips: drive cycles, scenarios, and the forward "truth" simulation that writes the
 //! canonical CSV a logger would record.
 
+pub mod candump_out;
 pub mod cycles;
 pub mod rng;
 pub mod run;

@@ -1,0 +1,285 @@
+//! Health counters: what each bus delivered and what went wrong, and what the daemon itself
+//! did, so that a logger that misbehaves says so in the stream and the journal rather than
+//! producing plausible but wrong estimates.
+//!
+//! Counters are atomics written by the task that owns the event (a bus reader, the ticker, a
+//! publisher) and read by the ticker when it publishes; nothing waits on a lock to count.
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+use serde::Serialize;
+
+/// SocketCAN error-frame class bits (linux/can/error.h), in the error frame's identifier.
+pub mod err_class {
+    /// TX timeout (by netdevice driver).
+    pub const TX_TIMEOUT: u32 = 0x0001;
+    /// Lost arbitration.
+    pub const LOSTARB: u32 = 0x0002;
+    /// Controller problems (details in data\[1\]).
+    pub const CRTL: u32 = 0x0004;
+    /// Protocol violations.
+    pub const PROT: u32 = 0x0008;
+    /// Transceiver status.
+    pub const TRX: u32 = 0x0010;
+    /// No acknowledgement on transmission.
+    pub const ACK: u32 = 0x0020;
+    /// Bus off.
+    pub const BUSOFF: u32 = 0x0040;
+    /// Bus error (may flood).
+    pub const BUSERROR: u32 = 0x0080;
+    /// Controller restarted.
+    pub const RESTARTED: u32 = 0x0100;
+    /// data\[1\] of a CRTL error: receive buffer overflow.
+    pub const CRTL_RX_OVERFLOW: u8 = 0x01;
+    /// data\[1\]: error passive on receive.
+    pub const CRTL_RX_PASSIVE: u8 = 0x10;
+    /// data\[1\]: error passive on transmit.
+    pub const CRTL_TX_PASSIVE: u8 = 0x20;
+}
+
+/// Counters of one bus.
+#[derive(Debug, Default)]
+pub struct BusHealth {
+    /// Bus name.
+    pub name: String,
+    /// Interface.
+    pub interface: String,
+    /// Currently open and reading.
+    pub up: AtomicBool,
+    /// Frames received (all kinds).
+    pub frames: AtomicU64,
+    /// Frames that fed at least one input.
+    pub used: AtomicU64,
+    /// Frames whose length or multiplexor did not match the DBC.
+    pub decode_errors: AtomicU64,
+    /// Frames with identifiers not in the DBC.
+    pub unknown_ids: AtomicU64,
+    /// Error frames.
+    pub error_frames: AtomicU64,
+    /// Error frames reporting bus-off.
+    pub bus_off: AtomicU64,
+    /// Error frames reporting error-passive state.
+    pub error_passive: AtomicU64,
+    /// Error frames reporting a receive-buffer overflow.
+    pub rx_overflow: AtomicU64,
+    /// Controller restarts reported.
+    pub restarted: AtomicU64,
+    /// Times the interface was opened again after a failure.
+    pub reconnects: AtomicU64,
+    /// Read or open errors.
+    pub read_errors: AtomicU64,
+    /// Values rejected as out of range or invalid.
+    pub rejected_values: AtomicU64,
+    /// Flow-meter totaliser resets.
+    pub meter_resets: AtomicU64,
+    /// Our own transmitted frames seen back on this bus (ignored).
+    pub own_frames: AtomicU64,
+}
+
+impl BusHealth {
+    /// Counters for bus `name` on `interface`.
+    pub fn new(name: &str, interface: &str) -> Self {
+        BusHealth {
+            name: name.to_string(),
+            interface: interface.to_string(),
+            ..Default::default()
+        }
+    }
+
+    /// Counts an error frame by its class bits and detail bytes; returns true for bus-off.
+    pub fn count_error_frame(&self, class: u32, data: &[u8]) -> bool {
+        inc(&self.error_frames);
+        if class & err_class::RESTARTED != 0 {
+            inc(&self.restarted);
+        }
+        if class & err_class::CRTL != 0 {
+            let d1 = data.get(1).copied().unwrap_or(0);
+            if d1 & (err_class::CRTL_RX_PASSIVE | err_class::CRTL_TX_PASSIVE) != 0 {
+                inc(&self.error_passive);
+            }
+            if d1 & err_class::CRTL_RX_OVERFLOW != 0 {
+                inc(&self.rx_overflow);
+            }
+        }
+        if class & err_class::BUSOFF != 0 {
+            inc(&self.bus_off);
+            return true;
+        }
+        false
+    }
+
+    /// A copy of the counters now.
+    pub fn snapshot(&self) -> BusHealthSnapshot {
+        let g = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        BusHealthSnapshot {
+            interface: self.interface.clone(),
+            up: self.up.load(Ordering::Relaxed),
+            frames: g(&self.frames),
+            used: g(&self.used),
+            decode_errors: g(&self.decode_errors),
+            unknown_ids: g(&self.unknown_ids),
+            error_frames: g(&self.error_frames),
+            bus_off: g(&self.bus_off),
+            error_passive: g(&self.error_passive),
+            rx_overflow: g(&self.rx_overflow),
+            restarted: g(&self.restarted),
+            reconnects: g(&self.reconnects),
+            read_errors: g(&self.read_errors),
+            rejected_values: g(&self.rejected_values),
+            meter_resets: g(&self.meter_resets),
+            own_frames: g(&self.own_frames),
+        }
+    }
+}
+
+/// Counters of the daemon itself.
+#[derive(Debug, Default)]
+pub struct DaemonHealth {
+    /// Estimator steps.
+    pub steps: AtomicU64,
+    /// Steps that came more than half a step late.
+    pub overruns: AtomicU64,
+    /// Socket readers connected now.
+    pub readers: AtomicU64,
+    /// Readers dropped for being slow.
+    pub readers_dropped: AtomicU64,
+    /// Records the CSV writer could not take in time (it was stalled).
+    pub csv_dropped: AtomicU64,
+    /// CSV write errors.
+    pub csv_errors: AtomicU64,
+    /// CAN frames transmitted.
+    pub can_tx: AtomicU64,
+    /// CAN transmit errors.
+    pub can_tx_errors: AtomicU64,
+}
+
+/// Adds one.
+#[inline]
+pub fn inc(a: &AtomicU64) {
+    a.fetch_add(1, Ordering::Relaxed);
+}
+
+/// What one bus's counters were at one step, as published.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct BusHealthSnapshot {
+    /// Interface.
+    pub interface: String,
+    /// Open and reading.
+    pub up: bool,
+    /// Frames received.
+    pub frames: u64,
+    /// Frames that fed an input.
+    pub used: u64,
+    /// Length or multiplexor mismatches.
+    pub decode_errors: u64,
+    /// Identifiers not in the DBC.
+    pub unknown_ids: u64,
+    /// Error frames.
+    pub error_frames: u64,
+    /// Bus-off reports.
+    pub bus_off: u64,
+    /// Error-passive reports.
+    pub error_passive: u64,
+    /// Receive-buffer overflows reported.
+    pub rx_overflow: u64,
+    /// Controller restarts.
+    pub restarted: u64,
+    /// Reopenings after failures.
+    pub reconnects: u64,
+    /// Read or open errors.
+    pub read_errors: u64,
+    /// Values rejected.
+    pub rejected_values: u64,
+    /// Flow-meter resets.
+    pub meter_resets: u64,
+    /// Own frames ignored.
+    pub own_frames: u64,
+}
+
+/// Everything the daemon reports about itself with each estimate (the `health` field of the
+/// JSON stream).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct HealthSnapshot {
+    /// Per bus, by bus name.
+    pub buses: std::collections::BTreeMap<String, BusHealthSnapshot>,
+    /// Estimator steps.
+    pub steps: u64,
+    /// Late steps.
+    pub overruns: u64,
+    /// Readers connected.
+    pub readers: u64,
+    /// Slow readers dropped.
+    pub readers_dropped: u64,
+    /// CSV records dropped.
+    pub csv_dropped: u64,
+    /// CSV write errors.
+    pub csv_errors: u64,
+    /// CAN frames sent.
+    pub can_tx: u64,
+    /// CAN transmit errors.
+    pub can_tx_errors: u64,
+    /// Seconds since start.
+    pub uptime_s: f64,
+}
+
+impl HealthSnapshot {
+    /// Reads every counter.
+    pub fn collect(buses: &[std::sync::Arc<BusHealth>], d: &DaemonHealth, uptime_s: f64) -> Self {
+        let g = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        HealthSnapshot {
+            buses: buses
+                .iter()
+                .map(|b| (b.name.clone(), b.snapshot()))
+                .collect(),
+            steps: g(&d.steps),
+            overruns: g(&d.overruns),
+            readers: g(&d.readers),
+            readers_dropped: g(&d.readers_dropped),
+            csv_dropped: g(&d.csv_dropped),
+            csv_errors: g(&d.csv_errors),
+            can_tx: g(&d.can_tx),
+            can_tx_errors: g(&d.can_tx_errors),
+            uptime_s,
+        }
+    }
+
+    /// One line for the log.
+    pub fn summary(&self) -> String {
+        let mut s = format!(
+            "steps {} overruns {} readers {} (dropped {})",
+            self.steps, self.overruns, self.readers, self.readers_dropped
+        );
+        for (name, b) in &self.buses {
+            s.push_str(&format!(
+                "; {name} ({}{}): frames {} used {} unknown ids {} decode errors {} error frames {} bus-off {} reconnects {}",
+                b.interface,
+                if b.up { "" } else { ", down" },
+                b.frames,
+                b.used,
+                b.unknown_ids,
+                b.decode_errors,
+                b.error_frames,
+                b.bus_off,
+                b.reconnects
+            ));
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn error_frames_are_classified() {
+        let h = BusHealth::new("v", "can0");
+        assert!(!h.count_error_frame(err_class::CRTL, &[0, err_class::CRTL_RX_PASSIVE]));
+        assert!(h.count_error_frame(err_class::BUSOFF | err_class::RESTARTED, &[]));
+        let s = h.snapshot();
+        assert_eq!(
+            (s.error_frames, s.bus_off, s.error_passive, s.restarted),
+            (2, 1, 1, 1)
+        );
+    }
+}

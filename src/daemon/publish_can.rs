@@ -1,0 +1,399 @@
+//! fueltwin's own CAN output per `dbc/fueltwin.dbc`: fuel rates, cumulative fuel, fuel per
+//! effect (three pages in turn), modelled temperatures and driveline every step; trip and
+//! status once a second.
+//!
+//! Only on the interface of `[publish.can]`, which the configuration refuses when it is the
+//! vehicle's powertrain bus unless `allow_vehicle_bus_transmit = true` (checked at start in
+//! [`crate::daemon::config`]). Encoding is a pure function of the published step
+//! ([`OutputLayout::frames`]), tested without CAN; the transmitting task only writes frames,
+//! with a short timeout so a bus without acknowledgement never piles up work.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use tokio::sync::mpsc;
+
+use crate::can::frame::CanFrame;
+use crate::can::{Dbc, MessageDef};
+use crate::daemon::bus::{to_socketcan, Backoff};
+use crate::daemon::health::{inc, DaemonHealth};
+use crate::daemon::shutdown::Shutdown;
+use crate::daemon::ticker::Published;
+use crate::model::{Effect, EFFECT_COUNT};
+
+/// Messages and the signals fueltwin writes in each; checked against the DBC at start.
+const MESSAGES: [(&str, &[&str]); 7] = [
+    (
+        "FT_FuelRate",
+        &[
+            "FuelRatePredicted_gps",
+            "FuelRateMeasured_gps",
+            "FuelRateResidual_gps",
+            "MeasuredValid",
+            "PredictedValid",
+            "FuelCut",
+            "FuelRateAlive",
+        ],
+    ),
+    ("FT_FuelCumulative", &["FuelPredicted_g", "FuelMeasured_g"]),
+    (
+        "FT_Effects",
+        &[
+            "EffectPage",
+            "EffectsAlive",
+            "grade_gps",
+            "air_density_gps",
+            "air_conditioning_gps",
+            "engine_thermal_gps",
+            "transmission_thermal_gps",
+            "wind_gps",
+            "vehicle_mass_gps",
+            "WindBandLow_gps",
+            "WindBandHigh_gps",
+        ],
+    ),
+    (
+        "FT_Temperatures",
+        &[
+            "OilModel_C",
+            "CoolantModel_C",
+            "CatalystModel_C",
+            "TransOilModel_C",
+        ],
+    ),
+    (
+        "FT_Driveline",
+        &[
+            "GearModel",
+            "GearMeasured",
+            "EngineSpeedModel_rpm",
+            "EngineSpeedMeasured_rpm",
+            "TcLocked",
+            "WheelPower_kW",
+        ],
+    ),
+    (
+        "FT_Trip",
+        &["TripDistance_km", "TripMpgMeasured", "TripMpgPredicted"],
+    ),
+    (
+        "FT_Status",
+        &[
+            "EstimatorState",
+            "ObserverMode",
+            "StatusAlive",
+            "StaleInputs",
+            "StepOverruns",
+            "Uptime_s",
+            "EffectsOn",
+        ],
+    ),
+];
+
+/// Pages of `FT_Effects`: which effects (by name) or wind band signals go on each.
+const EFFECT_PAGES: [[&str; 3]; 3] = [
+    ["grade", "air_density", "air_conditioning"],
+    ["engine_thermal", "transmission_thermal", "wind"],
+    ["vehicle_mass", "WindBandLow", "WindBandHigh"],
+];
+
+/// The output messages, found in the DBC.
+#[derive(Debug, Clone)]
+pub struct OutputLayout {
+    messages: Vec<MessageDef>,
+}
+
+impl OutputLayout {
+    /// Finds every message and signal fueltwin writes; the error names what is missing.
+    pub fn new(dbc: &Dbc) -> Result<Self, String> {
+        let mut messages = Vec::new();
+        for (name, signals) in MESSAGES {
+            let m = dbc
+                .message_by_name(name)
+                .ok_or_else(|| format!("{}: no message {name}", dbc.source()))?;
+            for s in signals {
+                if m.signal_index(s).is_none() {
+                    return Err(format!(
+                        "{}: message {name} has no signal {s}",
+                        dbc.source()
+                    ));
+                }
+            }
+            if m.is_fd() || m.size_bytes > 8 {
+                return Err(format!(
+                    "{}: message {name} must be classic CAN (8 bytes)",
+                    dbc.source()
+                ));
+            }
+            messages.push(m.clone());
+        }
+        Ok(OutputLayout { messages })
+    }
+
+    /// Identifiers transmitted (to ignore them when they come back on a bus we read).
+    pub fn ids(&self) -> Vec<u32> {
+        self.messages
+            .iter()
+            .filter(|m| !m.extended)
+            .map(|m| m.id)
+            .collect()
+    }
+
+    /// The frames of one step: five every step, trip and status when `step % 10 == 0`.
+    pub fn frames(&self, p: &Published, out: &mut Vec<CanFrame>) -> Result<(), String> {
+        let e = &p.record.estimate;
+        let alive = (p.step % 16) as f64;
+        let measured = e.fuel_measured_gps;
+        let mut push = |k: usize, vals: &[(&str, f64)]| -> Result<(), String> {
+            let m = &self.messages[k];
+            let mut d = [0u8; 8];
+            let finite: Vec<(&str, f64)> = vals
+                .iter()
+                .copied()
+                .filter(|(_, v)| v.is_finite())
+                .collect();
+            m.encode_named(&finite, &mut d).map_err(|e| e.to_string())?;
+            out.push(m.to_frame(&d[..m.size_bytes]).map_err(|e| e.to_string())?);
+            Ok(())
+        };
+        push(
+            0,
+            &[
+                ("FuelRatePredicted_gps", e.fuel_predicted_gps),
+                ("FuelRateMeasured_gps", measured.unwrap_or(0.0)),
+                ("FuelRateResidual_gps", e.residual_gps.unwrap_or(0.0)),
+                ("MeasuredValid", f64::from(u8::from(measured.is_some()))),
+                ("PredictedValid", 1.0),
+                ("FuelCut", f64::from(u8::from(e.fuel_predicted_gps <= 1e-9))),
+                ("FuelRateAlive", alive),
+            ],
+        )?;
+        let wrap = 42_949_672.96;
+        push(
+            1,
+            &[
+                ("FuelPredicted_g", e.fuel_predicted_g.rem_euclid(wrap)),
+                ("FuelMeasured_g", e.fuel_measured_g.rem_euclid(wrap)),
+            ],
+        )?;
+        let page = (p.step % 3) as usize;
+        let mut vals: Vec<(&str, f64)> = vec![("EffectPage", page as f64), ("EffectsAlive", alive)];
+        let names: [String; 3] = EFFECT_PAGES[page].map(|n| format!("{n}_gps"));
+        for (k, n) in EFFECT_PAGES[page].iter().enumerate() {
+            let v = match *n {
+                "WindBandLow" => e.wind_band_gps.0 - e.fuel_predicted_gps,
+                "WindBandHigh" => e.wind_band_gps.1 - e.fuel_predicted_gps,
+                name => Effect::ALL
+                    .iter()
+                    .find(|x| x.name() == name)
+                    .map_or(0.0, |x| e.effect_fuel_gps[x.index().min(EFFECT_COUNT - 1)]),
+            };
+            vals.push((names[k].as_str(), v));
+        }
+        push(2, &vals)?;
+        push(
+            3,
+            &[
+                ("OilModel_C", e.modelled.oil_c),
+                ("CoolantModel_C", e.modelled.coolant_c),
+                ("CatalystModel_C", e.modelled.catalyst_c),
+                ("TransOilModel_C", e.modelled.trans_oil_c),
+            ],
+        )?;
+        push(
+            4,
+            &[
+                ("GearModel", f64::from(e.gear_modelled)),
+                ("GearMeasured", e.gear_measured.map_or(15.0, f64::from)),
+                ("EngineSpeedModel_rpm", e.engine_rpm_modelled),
+                (
+                    "EngineSpeedMeasured_rpm",
+                    e.engine_rpm_measured.unwrap_or(32_767.5),
+                ),
+                ("TcLocked", f64::from(u8::from(e.locked_up))),
+                ("WheelPower_kW", e.power.road.total_w() / 1000.0),
+            ],
+        )?;
+        if p.step.is_multiple_of(10) {
+            push(
+                5,
+                &[
+                    ("TripDistance_km", e.distance_m / 1000.0),
+                    ("TripMpgMeasured", e.mpg_measured.unwrap_or(0.0)),
+                    ("TripMpgPredicted", e.mpg_predicted.unwrap_or(0.0)),
+                ],
+            )?;
+            push(
+                6,
+                &[
+                    ("EstimatorState", p.state.dbc_value()),
+                    ("ObserverMode", f64::from(u8::from(p.observer))),
+                    ("StatusAlive", alive),
+                    ("StaleInputs", f64::from(p.stale_mask)),
+                    ("StepOverruns", p.health.overruns.min(255) as f64),
+                    ("Uptime_s", p.health.uptime_s.floor()),
+                    ("EffectsOn", f64::from(p.effects_on)),
+                ],
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// Where output frames go.
+#[derive(Debug)]
+pub enum CanSink {
+    /// A SocketCAN interface.
+    Socket(String),
+    /// An in-process channel (tests).
+    Channel(mpsc::Sender<CanFrame>),
+}
+
+/// Runs until the ticker closes the channel or shutdown.
+pub async fn run(
+    layout: OutputLayout,
+    sink: CanSink,
+    mut rx: mpsc::Receiver<Arc<Published>>,
+    health: Arc<DaemonHealth>,
+    mut backoff: Backoff,
+    mut shutdown: Shutdown,
+) {
+    let mut frames = Vec::with_capacity(8);
+    let mut sock: Option<socketcan::tokio::CanFdSocket> = None;
+    let mut retry_at = tokio::time::Instant::now();
+    let mut logged = 0u32;
+    loop {
+        let p = tokio::select! {
+            p = rx.recv() => match p { Some(p) => p, None => break },
+            _ = shutdown.recv() => break,
+        };
+        frames.clear();
+        if let Err(e) = layout.frames(&p, &mut frames) {
+            inc(&health.can_tx_errors);
+            if logged < 3 {
+                logged += 1;
+                tracing::warn!(error = e.as_str(), "cannot encode an output frame");
+            }
+            continue;
+        }
+        match &sink {
+            CanSink::Channel(tx) => {
+                for f in &frames {
+                    if tx.try_send(*f).is_ok() {
+                        inc(&health.can_tx);
+                    } else {
+                        inc(&health.can_tx_errors);
+                    }
+                }
+            }
+            CanSink::Socket(iface) => {
+                if sock.is_none() && tokio::time::Instant::now() >= retry_at {
+                    match socketcan::tokio::CanFdSocket::open(iface) {
+                        Ok(s) => {
+                            tracing::info!(
+                                interface = iface.as_str(),
+                                "transmitting fueltwin frames"
+                            );
+                            backoff.reset();
+                            sock = Some(s);
+                        }
+                        Err(e) => {
+                            let d = backoff.next_delay();
+                            retry_at = tokio::time::Instant::now() + d;
+                            tracing::warn!(interface = iface.as_str(), error = %e, retry_in = ?d, "cannot open the output interface");
+                        }
+                    }
+                }
+                let Some(s) = &sock else {
+                    inc(&health.can_tx_errors);
+                    continue;
+                };
+                let mut failed = None;
+                for f in &frames {
+                    let Some(sf) = to_socketcan(f) else { continue };
+                    match tokio::time::timeout(Duration::from_millis(20), s.write_frame(&sf)).await
+                    {
+                        Ok(Ok(())) => inc(&health.can_tx),
+                        Ok(Err(e)) => {
+                            failed = Some(e.to_string());
+                            break;
+                        }
+                        Err(_) => {
+                            failed =
+                                Some("transmit queue full (no acknowledgement on the bus?)".into());
+                            break;
+                        }
+                    }
+                }
+                if let Some(e) = failed {
+                    inc(&health.can_tx_errors);
+                    let d = backoff.next_delay();
+                    retry_at = tokio::time::Instant::now() + d;
+                    tracing::warn!(interface = iface.as_str(), error = e.as_str(), retry_in = ?d, "transmit failed; reopening");
+                    sock = None;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::daemon::health::HealthSnapshot;
+    use crate::daemon::ticker::EstimatorState;
+    use crate::estimator::{Estimator, EstimatorConfig, Inputs};
+    use crate::signals::CHANNEL_COUNT;
+    use crate::stream::StreamRecord;
+
+    #[test]
+    fn frames_decode_back_per_the_dbc() {
+        let dbc =
+            Dbc::from_text(crate::signals::can_map::BUILTIN_DBCS[2].1, "fueltwin.dbc").unwrap();
+        let layout = OutputLayout::new(&dbc).unwrap();
+        let v = crate::cli::resolve::vehicle(None).unwrap();
+        let mut est = Estimator::new(&v, EstimatorConfig::default());
+        let x = Inputs {
+            speed_mps: 15.0,
+            fuel_gps: Some(1.2),
+            ..Default::default()
+        };
+        est.step(&x, 0.1);
+        let e = est.step(&x, 0.1);
+        let p = Published {
+            step: 20,
+            record: StreamRecord {
+                time_s: 1.0,
+                estimate: e,
+                ages_s: [None; CHANNEL_COUNT],
+            },
+            state: EstimatorState::Degraded,
+            stale_mask: 0b101,
+            stale: vec![],
+            health: HealthSnapshot::default(),
+            observer: true,
+            effects_on: 3,
+        };
+        let mut out = Vec::new();
+        layout.frames(&p, &mut out).unwrap();
+        assert_eq!(out.len(), 7);
+        let mut got = std::collections::HashMap::new();
+        for f in &out {
+            dbc.decode(f, |_, s, v| {
+                got.insert(s.name.clone(), v.physical);
+            })
+            .unwrap();
+        }
+        assert!((got["FuelRatePredicted_gps"] - e.fuel_predicted_gps).abs() < 0.001);
+        assert!((got["FuelRateMeasured_gps"] - 1.2).abs() < 0.001);
+        assert_eq!(got["MeasuredValid"], 1.0);
+        assert_eq!(got["EstimatorState"], 2.0);
+        assert_eq!(got["StaleInputs"], 5.0);
+        assert_eq!(got["EffectPage"], 2.0);
+        assert!((got["CoolantModel_C"] - e.modelled.coolant_c).abs() < 0.1);
+        let mut out = Vec::new();
+        let p1 = Published { step: 21, ..p };
+        layout.frames(&p1, &mut out).unwrap();
+        assert_eq!(out.len(), 5, "trip and status once a second");
+    }
+}

@@ -1,0 +1,265 @@
+//! The 100 ms ticker: snapshot the store, step the estimator, hand the result to the
+//! publishers.
+//!
+//! The step itself is the pure [`Estimator::step`]; this task only does the timing (a tokio
+//! interval with [`MissedTickBehavior::Delay`], so a late step is followed by a full step, never
+//! a burst of catch-up steps on stale inputs), staleness reporting and the fan-out. Publishers
+//! get each result through bounded channels with `try_send`: a stalled publisher loses records
+//! (counted) but never delays the estimator.
+
+use std::sync::{Arc, Mutex, PoisonError};
+use std::time::Duration;
+
+use serde::Serialize;
+use tokio::sync::mpsc;
+use tokio::time::{Instant, MissedTickBehavior};
+
+use crate::daemon::health::{inc, BusHealth, DaemonHealth, HealthSnapshot};
+use crate::daemon::notify::Notifier;
+use crate::daemon::shutdown::Shutdown;
+use crate::daemon::store::{Clock, Snapshot, Store};
+use crate::estimator::{Estimator, EstimatorConfig, Mode};
+use crate::model::{Effect, Vehicle};
+use crate::signals::Channel;
+use crate::stream::{StreamJson, StreamRecord};
+
+/// What the estimator is doing, as published.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimatorState {
+    /// No vehicle speed yet: no steps.
+    Starting,
+    /// Every configured input fresh.
+    Running,
+    /// Some configured inputs are stale; the model supplies them.
+    Degraded,
+    /// Vehicle speed went stale: the model holds the vehicle still.
+    NoVehicleSpeed,
+}
+
+impl EstimatorState {
+    /// The `EstimatorState` value of `dbc/fueltwin.dbc`.
+    pub fn dbc_value(self) -> f64 {
+        match self {
+            EstimatorState::Starting => 0.0,
+            EstimatorState::Running => 1.0,
+            EstimatorState::Degraded => 2.0,
+            EstimatorState::NoVehicleSpeed => 3.0,
+        }
+    }
+}
+
+/// One step's result with everything the publishers need.
+#[derive(Debug, Clone)]
+pub struct Published {
+    /// Step number (0 first).
+    pub step: u64,
+    /// The estimate record (time is Unix seconds).
+    pub record: StreamRecord,
+    /// State.
+    pub state: EstimatorState,
+    /// Stale inputs, bit per [`Channel::index`].
+    pub stale_mask: u16,
+    /// Names of the stale inputs.
+    pub stale: Vec<&'static str>,
+    /// Health counters.
+    pub health: HealthSnapshot,
+    /// Observer mode.
+    pub observer: bool,
+    /// Bit per effect switched on (in [`Effect::ALL`] order).
+    pub effects_on: u8,
+}
+
+#[derive(Serialize)]
+struct Line<'a> {
+    #[serde(flatten)]
+    stream: StreamJson,
+    fuel_predicted_matched_g: f64,
+    distance_km: f64,
+    state: EstimatorState,
+    stale_inputs: &'a [&'static str],
+    health: &'a HealthSnapshot,
+}
+
+impl Published {
+    /// The JSON line (with its newline) of the socket stream: the fixed [`StreamJson`] fields
+    /// plus `state`, `stale_inputs`, `health` and a few extras.
+    pub fn json_line(&self) -> String {
+        let e = &self.record.estimate;
+        let line = Line {
+            stream: self.record.to_json(),
+            fuel_predicted_matched_g: e.fuel_predicted_matched_g,
+            distance_km: e.distance_m / 1000.0,
+            state: self.state,
+            stale_inputs: &self.stale,
+            health: &self.health,
+        };
+        let mut s = serde_json::to_string(&line)
+            .unwrap_or_else(|e| format!("{{\"error\":\"cannot serialise the estimate: {e}\"}}"));
+        s.push('\n');
+        s
+    }
+}
+
+/// Where the ticker sends each step.
+#[derive(Debug, Default)]
+pub struct Outputs {
+    /// The socket hub.
+    pub socket: Option<mpsc::Sender<Arc<Published>>>,
+    /// The CSV writer.
+    pub csv: Option<mpsc::Sender<Arc<Published>>>,
+    /// The CAN publisher.
+    pub can: Option<mpsc::Sender<Arc<Published>>>,
+}
+
+/// What the ticker did, returned at shutdown.
+#[derive(Debug, Clone, Default)]
+pub struct TickerReport {
+    /// Steps run.
+    pub steps: u64,
+    /// The last step, if any.
+    pub last: Option<Arc<Published>>,
+}
+
+/// The ticker task.
+pub struct Ticker {
+    /// Vehicle.
+    pub vehicle: Vehicle,
+    /// Estimator settings.
+    pub config: EstimatorConfig,
+    /// Step.
+    pub tick: Duration,
+    /// Latest values.
+    pub store: Arc<Mutex<Store>>,
+    /// Clock.
+    pub clock: Clock,
+    /// Bus counters.
+    pub buses: Vec<Arc<BusHealth>>,
+    /// Daemon counters.
+    pub health: Arc<DaemonHealth>,
+    /// Publishers.
+    pub outputs: Outputs,
+    /// systemd notifications.
+    pub notifier: Arc<Notifier>,
+    /// Health summary interval (zero: off).
+    pub health_log: Duration,
+    /// Shutdown.
+    pub shutdown: Shutdown,
+}
+
+impl Ticker {
+    /// Runs until shutdown, then drops the publisher channels so that they drain and flush.
+    pub async fn run(mut self) -> TickerReport {
+        let mut est = Estimator::new(&self.vehicle, self.config);
+        let mut interval = tokio::time::interval(self.tick);
+        interval.set_missed_tick_behavior(MissedTickBehavior::Delay);
+        let nominal = self.tick.as_secs_f64();
+        let observer = self.config.mode == Mode::Observer;
+        let effects_on = Effect::ALL
+            .iter()
+            .filter(|e| self.vehicle.effects.enabled(**e))
+            .fold(0u8, |acc, e| acc | (1 << e.index()));
+        let mut report = TickerReport::default();
+        let mut last_now: Option<f64> = None;
+        let mut last_ping = Instant::now();
+        let ping_every = self.notifier.watchdog().map(|w| w / 2);
+        let mut last_health_log = Instant::now();
+        let mut prev_stale: u16 = 0;
+        let mut prev_state = EstimatorState::Starting;
+        let mut said_waiting = false;
+        loop {
+            tokio::select! {
+                _ = interval.tick() => {}
+                _ = self.shutdown.recv() => break,
+            }
+            if let Some(p) = ping_every {
+                if last_ping.elapsed() >= p {
+                    self.notifier.send("WATCHDOG=1");
+                    last_ping = Instant::now();
+                }
+            }
+            let now = self.clock.now_s();
+            let snap: Snapshot = self
+                .store
+                .lock()
+                .unwrap_or_else(PoisonError::into_inner)
+                .snapshot(now);
+            let speed_fresh = snap.values[Channel::Speed.index()].is_some();
+            if report.steps == 0 && !speed_fresh {
+                if !said_waiting {
+                    said_waiting = true;
+                    tracing::info!("waiting for vehicle speed before the first step");
+                    self.notifier.send("STATUS=waiting for vehicle speed");
+                }
+                continue;
+            }
+            let dt = match last_now {
+                Some(t) if now - t > 1.5 * nominal => {
+                    inc(&self.health.overruns);
+                    (now - t).min(1.0)
+                }
+                _ => nominal,
+            };
+            last_now = Some(now);
+            let estimate = est.step(&snap.inputs(), dt);
+            inc(&self.health.steps);
+            let state = if !speed_fresh {
+                EstimatorState::NoVehicleSpeed
+            } else if snap.stale_mask != 0 {
+                EstimatorState::Degraded
+            } else {
+                EstimatorState::Running
+            };
+            if snap.stale_mask != prev_stale {
+                let names = snap.stale_names();
+                if names.is_empty() {
+                    tracing::info!("all inputs fresh again");
+                } else {
+                    tracing::warn!(
+                        inputs = names.join(", "),
+                        "inputs stale or missing: the model supplies them"
+                    );
+                }
+                prev_stale = snap.stale_mask;
+            }
+            if state != prev_state {
+                tracing::info!(state = ?state, "estimator state");
+                self.notifier.send(&format!("STATUS={state:?}"));
+                prev_state = state;
+            }
+            let uptime = now;
+            let published = Arc::new(Published {
+                step: report.steps,
+                record: StreamRecord {
+                    time_s: self.clock.unix_s(now),
+                    estimate,
+                    ages_s: snap.ages_s,
+                },
+                state,
+                stale_mask: snap.stale_mask,
+                stale: snap.stale_names(),
+                health: HealthSnapshot::collect(&self.buses, &self.health, uptime),
+                observer,
+                effects_on,
+            });
+            report.steps += 1;
+            if let Some(tx) = &self.outputs.socket {
+                let _ = tx.try_send(Arc::clone(&published));
+            }
+            if let Some(tx) = &self.outputs.csv {
+                if tx.try_send(Arc::clone(&published)).is_err() {
+                    inc(&self.health.csv_dropped);
+                }
+            }
+            if let Some(tx) = &self.outputs.can {
+                let _ = tx.try_send(Arc::clone(&published));
+            }
+            if !self.health_log.is_zero() && last_health_log.elapsed() >= self.health_log {
+                last_health_log = Instant::now();
+                tracing::info!("health: {}", published.health.summary());
+            }
+            report.last = Some(published);
+        }
+        report
+    }
+}

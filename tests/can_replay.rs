@@ -1,0 +1,246 @@
+//! A trip replayed from a candump log gives the estimates of the same trip replayed from CSV,
+//! within the quantisation of the DBC scaling: `simulate` writes both, `replay` reads both.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Arc;
+
+use fueltwin::cli::resolve;
+use fueltwin::daemon::config::Config;
+use fueltwin::replay::{load_trace, replay_trace, ReplayOptions};
+use fueltwin::signals::can_map::read_candump;
+use fueltwin::signals::{Channel, ColumnMap};
+use fueltwin::sim::candump_out::{write_candump, CandumpOptions};
+use fueltwin::sim::{simulate, write_csv, Cycle, Scenario};
+use fueltwin::stream::StreamRecord;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ft-can-replay-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+fn replay(path: &Path) -> (fueltwin::replay::Summary, Vec<StreamRecord>) {
+    let v = resolve::vehicle(None).unwrap();
+    let trace = load_trace(path, &ColumnMap::canonical(), &v).unwrap();
+    // The only problem allowed: the simulated engine torque below −500 N·m on hard braking
+    // (outside the input's range; not used for the fuel).
+    assert!(
+        trace.warning_count == trace.warnings.len()
+            && trace
+                .warnings
+                .iter()
+                .all(|w| w.contains("engine_torque_nm")),
+        "{}: {:?}",
+        path.display(),
+        trace.warnings
+    );
+    let mut recs = Vec::new();
+    let s = replay_trace(&trace, &v, &ReplayOptions::default(), |r| recs.push(*r));
+    (s, recs)
+}
+
+/// Simulates `sc`, writes it as CSV and as a candump log, replays both and compares.
+fn compare(name: &str, sc: &Scenario, total_tol_pct: f64, rms_tol_gps: f64) {
+    let v = resolve::vehicle(None).unwrap();
+    let r = simulate(&v, sc);
+    let csv = tmp(&format!("{name}.csv"));
+    let log = tmp(&format!("{name}.log"));
+    write_csv(&r.records, &mut std::fs::File::create(&csv).unwrap()).unwrap();
+    let cfg = Config::builtin(Some(&v)).unwrap();
+    let mut f = std::io::BufWriter::new(std::fs::File::create(&log).unwrap());
+    let st = write_candump(
+        &r.records,
+        &cfg.map,
+        &v.fuel,
+        &CandumpOptions::default(),
+        &mut f,
+    )
+    .unwrap();
+    drop(f);
+    // The simulation's engine torque dips below the ECU signal's −500 N·m on hard braking in
+    // US06 (clamped, as the ECU would); the torque does not enter the fuel calculation.
+    assert!(
+        st.clamped <= 20,
+        "{} values outside their DBC range",
+        st.clamped
+    );
+    let (sa, ra) = replay(&csv);
+    let (sb, rb) = replay(&log);
+    assert_eq!(ra.len(), rb.len(), "same steps");
+    assert_eq!(sa.steps, sb.steps);
+    for (a, b) in ra.iter().zip(&rb) {
+        assert!(
+            (a.time_s - b.time_s).abs() < 1e-6,
+            "log time is seconds since the first frame"
+        );
+    }
+    let rel = |a: f64, b: f64| 100.0 * (b - a).abs() / a;
+    let pred = rel(sa.fuel_predicted_g, sb.fuel_predicted_g);
+    let meas = rel(sa.fuel_measured_g, sb.fuel_measured_g);
+    let n = ra.len() as f64;
+    let rms = (ra
+        .iter()
+        .zip(&rb)
+        .map(|(a, b)| (a.estimate.fuel_predicted_gps - b.estimate.fuel_predicted_gps).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    let dist = rel(sa.distance_km, sb.distance_km);
+    println!(
+        "{name}: predicted {:.2} g (csv) vs {:.2} g (log), {pred:.3} %; measured {:.2} vs {:.2} g, {meas:.3} %; distance {dist:.4} %; per-step predicted rate RMS difference {rms:.4} g/s",
+        sa.fuel_predicted_g, sb.fuel_predicted_g, sa.fuel_measured_g, sb.fuel_measured_g
+    );
+    assert!(
+        pred < total_tol_pct,
+        "{name}: predicted fuel differs by {pred:.3} %"
+    );
+    assert!(
+        meas < total_tol_pct,
+        "{name}: measured fuel differs by {meas:.3} %"
+    );
+    assert!(dist < 0.05, "{name}: distance differs by {dist:.4} %");
+    assert!(
+        rms < rms_tol_gps,
+        "{name}: rate RMS difference {rms:.4} g/s"
+    );
+    let _ = std::fs::remove_file(&csv);
+    let _ = std::fs::remove_file(&log);
+}
+
+#[test]
+fn cold_start_with_ac_matches_csv_within_quantisation() {
+    let mut sc = Scenario::new(Cycle::concat(&[
+        Cycle::named("udds").unwrap(),
+        Cycle::named("hwfet").unwrap(),
+    ]));
+    sc.start_c = Some(5.0);
+    sc.ambient_c = 5.0;
+    sc.ac = true;
+    compare("cold-ac", &sc, 0.5, 0.05);
+}
+
+#[test]
+fn hot_us06_matches_csv_within_quantisation() {
+    let sc = Scenario::new(Cycle::named("us06").unwrap());
+    compare("us06", &sc, 0.5, 0.05);
+}
+
+#[test]
+fn hills_without_a_grade_signal_stay_close() {
+    // The buses carry no grade signal: the log replay takes grade from GNSS altitude over
+    // distance, the CSV from its grade column.
+    let mut sc = Scenario::new(Cycle::named("udds").unwrap());
+    sc.hills_m = 30.0;
+    compare("hills", &sc, 0.5, 0.15);
+}
+
+#[test]
+fn thermocouples_win_over_the_ecu_and_the_flow_meter_survives_a_wrap() {
+    let v = resolve::vehicle(None).unwrap();
+    let mut sc = Scenario::new(Cycle::named("udds").unwrap());
+    sc.start_c = Some(10.0);
+    sc.ambient_c = 10.0;
+    let r = simulate(&v, &sc);
+    let recs = &r.records[..3000];
+    let cfg = Config::builtin(Some(&v)).unwrap();
+    // Start the totaliser 50 mL below its wrap (42949672.96 mL): it wraps within minutes.
+    let opts = CandumpOptions {
+        total_start_ml: 42_949_672.96 - 50.0,
+        ..Default::default()
+    };
+    // The same map reading the totaliser instead of the rate signal.
+    let text =
+        fueltwin::daemon::config::BUILTIN_CONFIG.replace("use = \"rate\"", "use = \"total\"");
+    let total_cfg = Config::from_toml(&text, "total.toml", None, Some(&v)).unwrap();
+    let mut buf = Vec::new();
+    write_candump(recs, &cfg.map, &v.fuel, &opts, &mut buf).unwrap();
+    let (trace, stats) = read_candump(buf.as_slice(), "wrap.log", &Arc::clone(&total_cfg.map));
+    assert_eq!(stats.meter_wraps, 1, "{stats:?}");
+    assert_eq!(stats.meter_resets, 0);
+    // Coolant at 0.1 °C resolution (thermocouple), not the ECU's whole degrees.
+    let c = trace.series(Channel::Coolant);
+    assert!(
+        c.iter()
+            .filter(|(_, x)| (x * 10.0).round() % 10.0 != 0.0)
+            .count()
+            > c.len() / 2
+    );
+    // Totaliser rate over 1 s windows: the fuel of the trip within 0.5 %.
+    let vv = resolve::vehicle(None).unwrap();
+    let s = replay_trace(&trace, &vv, &ReplayOptions::default(), |_| {});
+    let truth: f64 = recs
+        .iter()
+        .skip(1)
+        .map(|r| r.fuel_rate_gps.max(0.0) * 0.1)
+        .sum();
+    let err = 100.0 * (s.fuel_measured_g - truth).abs() / truth;
+    println!(
+        "totaliser: measured {:.2} g, trip {:.2} g, {err:.3} %",
+        s.fuel_measured_g, truth
+    );
+    assert!(err < 0.5, "{err}");
+}
+
+#[test]
+fn cli_simulate_log_and_replay_it() {
+    let bin = env!("CARGO_BIN_EXE_fueltwin");
+    let log = tmp("cli.log");
+    let json = tmp("cli.json");
+    let out = Command::new(bin)
+        .args(["simulate", "--cycle", "us06", "--out"])
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(text
+        .lines()
+        .all(|l| l.contains(" can0 ") || l.contains(" can1 ")));
+    let out = Command::new(bin)
+        .arg("replay")
+        .arg(&log)
+        .arg("--summary-json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let err = s["fuel_error_pct"].as_f64().unwrap();
+    assert!(err.abs() < 0.5, "{s}");
+    // Errors name the file and the key.
+    let bad = tmp("bad.toml");
+    std::fs::write(
+        &bad,
+        fueltwin::daemon::config::BUILTIN_CONFIG
+            .replace("signal = \"TcCoolant_C\"", "signal = \"TcCoolnt_C\""),
+    )
+    .unwrap();
+    let out = Command::new(bin)
+        .arg("replay")
+        .arg(&log)
+        .arg("--config")
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("bad.toml")
+            && e.contains("inputs.coolant_c.sources[0].signal")
+            && e.contains("TcCoolnt_C"),
+        "{e}"
+    );
+    for p in [log, json, bad] {
+        let _ = std::fs::remove_file(p);
+    }
+}
