@@ -157,6 +157,11 @@ gear_model,gear_measured,engine_rpm_model,engine_rpm_measured",
         writeln!(w)
     }
 
+    /// The writer underneath (to sync it).
+    pub fn get_mut(&mut self) -> &mut W {
+        &mut self.out
+    }
+
     /// Flushes and returns the writer.
     pub fn finish(mut self) -> std::io::Result<W> {
         self.out.flush()?;

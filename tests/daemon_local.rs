@@ -328,7 +328,7 @@ fn sigterm_stops_the_binary_cleanly() {
     // Interfaces that do not exist: the daemon retries them and keeps its outputs up.
     std::fs::write(&cfg, config_text(&dir, "", ("ftnone0", "ftnone1"))).unwrap();
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_fueltwin"))
-        .args(["run", "--config"])
+        .args(["run", "--allow-root", "--config"])
         .arg(&cfg)
         .env("FUELTWIN_LOG", "info")
         .stderr(std::process::Stdio::piped())
@@ -382,6 +382,66 @@ fn sigterm_stops_the_binary_cleanly() {
     assert!(
         text.starts_with("time_s,") && text.lines().count() == 1,
         "header only: {text}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn refuses_root_unless_told_and_check_config_names_every_source() {
+    let dir = tmpdir("root");
+    let cfg = dir.join("ft.toml");
+    std::fs::write(&cfg, config_text(&dir, "", ("ftnone0", "ftnone1"))).unwrap();
+    let bin = env!("CARGO_BIN_EXE_fueltwin");
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } == 0 {
+        let out = std::process::Command::new(bin)
+            .args(["run", "--config"])
+            .arg(&cfg)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("refusing to run as root"), "{err}");
+        assert!(err.contains("--allow-root"), "{err}");
+        assert!(!dir.join("est.sock").exists(), "nothing started");
+    } else {
+        println!("not root: the refusal is not exercised here");
+    }
+    let out = std::process::Command::new(bin)
+        .arg("check-config")
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{out:?}");
+    for want in [
+        "bus vehicle on ftnone0",
+        "bus instrumentation on ftnone1",
+        "EngVehicleSpThrottle_CG1",
+        "-> speed_kph (source 1)",
+        "-> engine_rpm (source 1)",
+        "stuck after",
+        "can out    off: fueltwin transmits nothing",
+        "root       refused",
+    ] {
+        assert!(text.contains(want), "no `{want}` in:\n{text}");
+    }
+    // A broken file: exit 2 and the key named.
+    std::fs::write(
+        &cfg,
+        config_text(&dir, "socket_mode = \"0666\"\n", ("a", "b")),
+    )
+    .unwrap();
+    let out = std::process::Command::new(bin)
+        .arg("check-config")
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("publish.socket_mode") && err.contains("every local user"),
+        "{err}"
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

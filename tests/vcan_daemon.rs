@@ -87,7 +87,7 @@ impl Daemon {
         let cfg = write_config(dir);
         let log = dir.join("daemon.log");
         let child = Command::new(BIN)
-            .args(["run", "--config"])
+            .args(["run", "--allow-root", "--config"])
             .arg(&cfg)
             .env("FUELTWIN_LOG", "info")
             .stderr(std::fs::File::create(&log).unwrap())

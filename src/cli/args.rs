@@ -31,6 +31,9 @@ pub enum Command {
     Calibrate(crate::cli::calibrate::CalibrateArgs),
     /// The daemon: SocketCAN in, estimates out, every 100 ms.
     Run(crate::cli::run::RunArgs),
+    /// Check a daemon configuration (its DBC and vehicle files too) and print what would be
+    /// read from which bus and where the estimates would go.
+    CheckConfig(crate::cli::check_config::CheckConfigArgs),
     /// The whole story on bundled data: no arguments, no files, no CAN hardware.
     Demo,
 }

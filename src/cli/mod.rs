@@ -3,6 +3,7 @@
 
 pub mod args;
 pub mod calibrate;
+pub mod check_config;
 pub mod decode;
 pub mod demo;
 pub mod diagnose;
@@ -25,6 +26,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Watch(a) => watch::run(&a),
         Command::Calibrate(a) => calibrate::run(&a),
         Command::Run(a) => run::run(&a),
+        Command::CheckConfig(a) => check_config::run(&a),
         Command::Demo => demo::run(),
     }
 }

@@ -17,6 +17,37 @@ pub struct RunArgs {
     /// vehicle) and exit.
     #[arg(long)]
     pub check: bool,
+    /// Run even as root (also `daemon.allow_root = true`); refused otherwise.
+    #[arg(long)]
+    pub allow_root: bool,
+    /// Read frames from this candump log on its own timing instead of SocketCAN (a desk test
+    /// of a configuration against a recorded drive; no CAN needed).
+    #[arg(long, value_name = "LOG")]
+    pub from_log: Option<PathBuf>,
+    /// With --from-log: play this many times faster.
+    #[arg(long, default_value_t = 1.0, requires = "from_log")]
+    pub speed: f64,
+    /// With --from-log: start the log again at its end, until stopped.
+    #[arg(long = "loop", requires = "from_log")]
+    pub repeat: bool,
+}
+
+/// Refuses to run with an effective user id of 0 unless allowed: the daemon needs no privilege
+/// (AF_CAN sockets need none), and a parser bug should not become a root bug.
+pub fn refuse_root(allowed: bool) -> anyhow::Result<()> {
+    // SAFETY: geteuid has no preconditions and cannot fail.
+    let euid = unsafe { libc::geteuid() };
+    if euid == 0 && !allowed {
+        anyhow::bail!(
+            "fueltwin run: refusing to run as root. Run it as its own user (systemd/fueltwin.sysusers \
+             and User=fueltwin in systemd/fueltwin.service), or, if you must, pass --allow-root \
+             or set daemon.allow_root = true"
+        );
+    }
+    if euid == 0 {
+        tracing::warn!("running as root (allowed by --allow-root or daemon.allow_root)");
+    }
+    Ok(())
 }
 
 /// The configuration file `run` uses.
@@ -54,47 +85,29 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
     let path = config_path(a.config.as_deref());
     let cfg = Config::load(&path)?;
     if a.check {
-        println!("{}: OK", cfg.origin);
-        println!("  vehicle   {}", cfg.vehicle.name);
-        for b in &cfg.map.buses {
-            println!(
-                "  bus       {} on {} ({:?}), {} ({} messages)",
-                b.name,
-                b.interface,
-                b.role,
-                b.dbc.source(),
-                b.dbc.messages().len()
-            );
-        }
-        for c in crate::signals::Channel::ALL {
-            let s = &cfg.map.sources[c.index()];
-            if !s.is_empty() {
-                println!(
-                    "  input     {:<17} stale after {:>4} s: {}",
-                    c.column(),
-                    cfg.map.stale_after_s[c.index()],
-                    s.join(" > ")
-                );
-            }
-        }
-        if let Some(s) = &cfg.socket {
-            println!("  socket    {}", s.path.display());
-        }
-        if let Some(c) = &cfg.csv {
-            println!("  csv       {c}");
-        }
-        match &cfg.can {
-            Some(c) => println!("  can out   {} ({})", c.interface, c.dbc.source()),
-            None => println!("  can out   off"),
-        }
+        print!("{}", crate::cli::check_config::report(&cfg));
         return Ok(());
     }
     init_logging();
+    refuse_root(cfg.allow_root || a.allow_root)?;
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
     rt.block_on(async {
+        let sources = match &a.from_log {
+            Some(path) => {
+                let play = daemon::log_source::LogPlay {
+                    path: path.clone(),
+                    speed: a.speed,
+                    repeat: a.repeat,
+                };
+                tracing::info!(log = %path.display(), speed = a.speed, repeat = a.repeat, "frames from a candump log, not SocketCAN");
+                daemon::log_source::start(&play, &cfg.map)?
+            }
+            None => Vec::new(),
+        };
         let opts = RunOptions {
+            sources,
             notifier: Notifier::from_env(),
             ..Default::default()
         };

@@ -110,6 +110,20 @@ pub struct DaemonSpec {
     /// Interval of the health summary in the log (s), default 60; 0 turns it off.
     #[serde(default)]
     pub health_log_s: Option<u64>,
+    /// File the thermal state is saved to and restored from (a warm restart after a short
+    /// stop); unset: every start is cold.
+    #[serde(default)]
+    pub state_file: Option<PathBuf>,
+    /// Interval of the thermal-state saves (s), default 5.
+    #[serde(default)]
+    pub state_save_s: Option<u64>,
+    /// Interval of the CSV log's fsync (ms), default 1000: what a power cut may lose.
+    #[serde(default)]
+    pub csv_sync_ms: Option<u64>,
+    /// Run even as root (default false: the daemon needs no privilege beyond reading CAN, and
+    /// a parser bug should not be a root bug).
+    #[serde(default)]
+    pub allow_root: bool,
 }
 
 /// The file as written.
@@ -187,6 +201,14 @@ pub struct Config {
     pub reconnect: (Duration, Duration),
     /// Health summary interval in the log (zero: off).
     pub health_log: Duration,
+    /// Thermal-state file, if any.
+    pub state_file: Option<PathBuf>,
+    /// Thermal-state save interval.
+    pub state_save: Duration,
+    /// CSV fsync interval.
+    pub csv_sync: Duration,
+    /// Running as root allowed.
+    pub allow_root: bool,
 }
 
 fn err(origin: &str, key: &str, message: impl Into<String>) -> MapError {
@@ -311,6 +333,15 @@ impl Config {
                             )
                         })?,
                 };
+                if mode & 0o007 != 0 {
+                    return Err(err(
+                        origin,
+                        "publish.socket_mode",
+                        format!(
+                            "{mode:04o} lets every local user read the stream; give the readers a group (publish.socket_group) and use \"0660\""
+                        ),
+                    ));
+                }
                 let queue = p.reader_queue.unwrap_or(32);
                 if !(1..=10_000).contains(&queue) {
                     return Err(err(
@@ -407,6 +438,19 @@ impl Config {
         if health_log_s > 86_400 {
             return Err(err(origin, "daemon.health_log_s", "at most 86400 s"));
         }
+        let state_save_s = d.state_save_s.unwrap_or(5);
+        if !(1..=3600).contains(&state_save_s) {
+            return Err(err(origin, "daemon.state_save_s", "must be 1 to 3600 s"));
+        }
+        let csv_sync_ms = d.csv_sync_ms.unwrap_or(1000);
+        if !(10..=60_000).contains(&csv_sync_ms) {
+            return Err(err(origin, "daemon.csv_sync_ms", "must be 10 to 60000 ms"));
+        }
+        if let Some(f) = &d.state_file {
+            if f.as_os_str().is_empty() || f.file_name().is_none() {
+                return Err(err(origin, "daemon.state_file", "not a file path"));
+            }
+        }
         Ok(Config {
             origin: origin.to_string(),
             map: Arc::new(map),
@@ -418,6 +462,10 @@ impl Config {
             tick: Duration::from_millis(tick_ms),
             reconnect: (Duration::from_millis(rmin), Duration::from_millis(rmax)),
             health_log: Duration::from_secs(health_log_s),
+            state_file: d.state_file.clone(),
+            state_save: Duration::from_secs(state_save_s),
+            csv_sync: Duration::from_millis(csv_sync_ms),
+            allow_root: d.allow_root,
         })
     }
 }

@@ -151,6 +151,23 @@ pub struct DaemonHealth {
     pub can_tx: AtomicU64,
     /// CAN transmit errors.
     pub can_tx_errors: AtomicU64,
+    /// Longest time between two steps since start (µs of the monotonic clock): the figure
+    /// that says whether a flood or a fault ever held the 100 ms step up.
+    pub step_interval_max_us: AtomicU64,
+    /// Steps of the system clock (NTP, an RTC set late) seen against the monotonic clock.
+    pub clock_jumps: AtomicU64,
+    /// Times an input went stuck (a frozen value past its stuck limit).
+    pub stuck_events: AtomicU64,
+    /// Thermal-state saves that failed.
+    pub state_save_errors: AtomicU64,
+}
+
+impl DaemonHealth {
+    /// Records the interval between two steps.
+    pub fn step_interval(&self, interval_s: f64) {
+        let us = (interval_s.max(0.0) * 1e6) as u64;
+        self.step_interval_max_us.fetch_max(us, Ordering::Relaxed);
+    }
 }
 
 /// Adds one.
@@ -218,6 +235,14 @@ pub struct HealthSnapshot {
     pub can_tx: u64,
     /// CAN transmit errors.
     pub can_tx_errors: u64,
+    /// Longest interval between two steps since start (ms).
+    pub step_interval_max_ms: f64,
+    /// System-clock steps seen.
+    pub clock_jumps: u64,
+    /// Times an input went stuck.
+    pub stuck_events: u64,
+    /// Failed thermal-state saves.
+    pub state_save_errors: u64,
     /// Seconds since start.
     pub uptime_s: f64,
 }
@@ -239,6 +264,10 @@ impl HealthSnapshot {
             csv_errors: g(&d.csv_errors),
             can_tx: g(&d.can_tx),
             can_tx_errors: g(&d.can_tx_errors),
+            step_interval_max_ms: g(&d.step_interval_max_us) as f64 / 1000.0,
+            clock_jumps: g(&d.clock_jumps),
+            stuck_events: g(&d.stuck_events),
+            state_save_errors: g(&d.state_save_errors),
             uptime_s,
         }
     }
@@ -246,8 +275,14 @@ impl HealthSnapshot {
     /// One line for the log.
     pub fn summary(&self) -> String {
         let mut s = format!(
-            "steps {} overruns {} readers {} (dropped {})",
-            self.steps, self.overruns, self.readers, self.readers_dropped
+            "steps {} overruns {} worst step interval {:.1} ms readers {} (dropped {}) clock jumps {} stuck {}",
+            self.steps,
+            self.overruns,
+            self.step_interval_max_ms,
+            self.readers,
+            self.readers_dropped,
+            self.clock_jumps,
+            self.stuck_events
         );
         for (name, b) in &self.buses {
             s.push_str(&format!(

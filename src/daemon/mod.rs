@@ -5,10 +5,12 @@
 //! * [`config`]: the configuration file, checked at start;
 //! * [`bus`]: one task per CAN interface (or in-process frame channel), decoding frames into
 //!   the store, reconnecting with back-off;
+//! * [`log_source`]: frames from a candump log on its own timing, instead of SocketCAN;
 //! * [`store`]: the latest value of every input per source, and the clock;
 //! * [`ticker`]: the 100 ms interval stepping the pure estimator;
 //! * [`publish_socket`], [`publish_csv`], [`publish_can`]: the outputs;
 //! * [`shutdown`]: SIGTERM/SIGINT to every task, outputs flushed;
+//! * [`state`]: the thermal state saved every few seconds and restored (soaked) at start;
 //! * [`health`]: counters (frames, decode errors, unknown ids, error frames, bus-off,
 //!   reconnects), in the stream and the log;
 //! * [`notify`]: systemd readiness and watchdog.
@@ -20,11 +22,13 @@
 pub mod bus;
 pub mod config;
 pub mod health;
+pub mod log_source;
 pub mod notify;
 pub mod publish_can;
 pub mod publish_csv;
 pub mod publish_socket;
 pub mod shutdown;
+pub mod state;
 pub mod store;
 pub mod ticker;
 
@@ -99,7 +103,11 @@ pub async fn run(
     for c in Channel::ALL {
         configured[c.index()] = !map.sources[c.index()].is_empty();
     }
-    let store = Arc::new(Mutex::new(store::Store::new(map.stale_after_s, configured)));
+    let store = Arc::new(Mutex::new(store::Store::new(
+        map.stale_after_s,
+        map.stuck_after_s,
+        configured,
+    )));
     let daemon_health = Arc::new(health::DaemonHealth::default());
     let bus_health: Vec<Arc<health::BusHealth>> = map
         .buses
@@ -130,10 +138,10 @@ pub async fn run(
     let mut csv_handle = None;
     if let Some(pattern) = &cfg.csv {
         let path = publish_csv::expand(pattern, clock.unix_s(0.0));
-        let log = publish_csv::CsvLog::open(path.clone())
+        let log = publish_csv::CsvLog::open(path, cfg.csv_sync)
             .map_err(|e| anyhow::anyhow!("{}: {e}", cfg.origin))?;
-        tracing::info!(path = %path.display(), "CSV log");
-        csv_path = Some(path);
+        tracing::info!(path = %log.path.display(), "CSV log");
+        csv_path = Some(log.path.clone());
         let (tx, rx) = mpsc::channel(CSV_QUEUE);
         outputs.csv = Some(tx);
         let h = Arc::clone(&daemon_health);
@@ -192,9 +200,25 @@ pub async fn run(
         handles.push(tokio::spawn(task.run(src)));
     }
 
+    let mut estimator = cfg.estimator;
+    let mut state = None;
+    let mut state_handle = None;
+    if let Some(path) = &cfg.state_file {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            if let Err(e) = std::fs::create_dir_all(dir) {
+                tracing::warn!(dir = %dir.display(), error = %e, "cannot create the thermal-state folder");
+            }
+        }
+        if let Some(s) = state::load_start(path, &cfg.vehicle, clock.unix_s(0.0)) {
+            estimator.start = Some(s);
+        }
+        let (saver, tx) = state::StateSaver::new(path.clone(), Arc::clone(&daemon_health));
+        state = Some((tx, cfg.state_save));
+        state_handle = Some(tokio::task::spawn_blocking(move || saver.run()));
+    }
     let ticker = ticker::Ticker {
         vehicle: cfg.vehicle.clone(),
-        config: cfg.estimator,
+        config: estimator,
         tick: cfg.tick,
         store: Arc::clone(&store),
         clock,
@@ -203,6 +227,7 @@ pub async fn run(
         outputs,
         notifier: Arc::clone(&notifier),
         health_log: cfg.health_log,
+        state,
         shutdown: trigger.subscribe(),
     };
     let ticker_handle = tokio::spawn(ticker.run());
@@ -228,6 +253,11 @@ pub async fn run(
     if let Some(h) = csv_handle {
         if tokio::time::timeout(deadline, h).await.is_err() {
             tracing::error!("the CSV log did not close within 5 s");
+        }
+    }
+    if let Some(h) = state_handle {
+        if tokio::time::timeout(deadline, h).await.is_err() {
+            tracing::error!("the thermal state was not saved within 5 s");
         }
     }
     for h in handles {

@@ -370,6 +370,7 @@ mod tests {
             state: EstimatorState::Degraded,
             stale_mask: 0b101,
             stale: vec![],
+            stuck: vec![],
             health: HealthSnapshot::default(),
             observer: true,
             effects_on: 3,

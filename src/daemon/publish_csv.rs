@@ -1,5 +1,7 @@
-//! The estimate stream as CSV ([`CsvStream`], the same columns as `replay --out`), flushed
-//! after every record so a power cut loses at most one step, and synced at shutdown.
+//! The estimate stream as CSV ([`CsvStream`], the same columns as `replay --out`): each record
+//! written whole as soon as it comes (a killed daemon loses nothing it had stepped), fsynced
+//! every `daemon.csv_sync_ms` (a power cut loses at most that), a new file on every start
+//! (never appended to a file whose last line a power cut may have torn), synced at shutdown.
 //!
 //! Writing a file can stall (a slow SD card), so the writer runs on a blocking thread fed by a
 //! bounded channel; it ends when the ticker closes the channel at shutdown, after writing
@@ -7,8 +9,9 @@
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use tokio::sync::mpsc;
 
@@ -46,33 +49,6 @@ pub fn utc_stamp(unix_s: f64) -> String {
     )
 }
 
-/// Drops everything up to and including the first newline (the header, when appending to a
-/// file that already has one).
-struct SkipFirstLine<W> {
-    inner: W,
-    skipping: bool,
-}
-
-impl<W: Write> Write for SkipFirstLine<W> {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        if self.skipping {
-            if let Some(p) = buf.iter().position(|&b| b == b'\n') {
-                self.skipping = false;
-                let rest = &buf[p + 1..];
-                if !rest.is_empty() {
-                    self.inner.write_all(rest)?;
-                }
-            }
-            return Ok(buf.len());
-        }
-        self.inner.write(buf)
-    }
-
-    fn flush(&mut self) -> std::io::Result<()> {
-        self.inner.flush()
-    }
-}
-
 /// Flushes after every write that ends a line, so each record reaches the file at once.
 struct LineFlush<W> {
     inner: W,
@@ -96,38 +72,90 @@ impl<W: Write> Write for LineFlush<W> {
 pub struct CsvLog {
     /// Its path.
     pub path: PathBuf,
-    stream: CsvStream<LineFlush<SkipFirstLine<BufWriter<File>>>>,
+    stream: CsvStream<LineFlush<BufWriter<File>>>,
+    sync_every: Duration,
+}
+
+/// The first of `path`, `stem.1.ext`, `stem.2.ext`, ... that does not exist or is empty.
+fn fresh_path(path: &Path) -> PathBuf {
+    let used = |p: &Path| std::fs::metadata(p).is_ok_and(|m| m.len() > 0);
+    if !used(path) {
+        return path.to_path_buf();
+    }
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    (1u32..)
+        .map(|n| path.with_file_name(format!("{stem}.{n}{ext}")))
+        .find(|p| !used(p))
+        .unwrap_or_else(|| path.to_path_buf())
 }
 
 impl CsvLog {
-    /// Opens (appending; the header only for a new or empty file), making the folder.
-    pub fn open(path: PathBuf) -> anyhow::Result<CsvLog> {
+    /// Opens a new file at `path` (making the folder), with the header. A file left there by
+    /// an earlier run (a restart after a crash or a power cut) is never appended to: its last
+    /// line may be torn, so the log continues in `stem.N.ext` and says so. `sync_every` is
+    /// the fsync interval: what a power cut may lose.
+    pub fn open(path: PathBuf, sync_every: Duration) -> anyhow::Result<CsvLog> {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| {
                 anyhow::anyhow!("publish.csv: cannot create {}: {e}", dir.display())
             })?;
         }
+        let chosen = fresh_path(&path);
+        if chosen != path {
+            tracing::warn!(
+                earlier = %path.display(),
+                now = %chosen.display(),
+                "the CSV log of an earlier run is kept as it is; continuing in a new file"
+            );
+        }
+        let path = chosen;
         let f = OpenOptions::new()
             .create(true)
-            .append(true)
+            .write(true)
+            .truncate(true)
             .open(&path)
             .map_err(|e| anyhow::anyhow!("publish.csv: cannot open {}: {e}", path.display()))?;
-        let has_data = f.metadata().map(|m| m.len() > 0).unwrap_or(false);
         let stream = CsvStream::new(LineFlush {
-            inner: SkipFirstLine {
-                inner: BufWriter::new(f),
-                skipping: has_data,
-            },
+            inner: BufWriter::new(f),
         })
         .map_err(|e| anyhow::anyhow!("publish.csv: cannot write {}: {e}", path.display()))?;
-        Ok(CsvLog { path, stream })
+        // The new file's directory entry is durable only once the directory is synced.
+        if let Some(dir) = path.parent() {
+            let dir = if dir.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                dir
+            };
+            if let Ok(d) = File::open(dir) {
+                let _ = d.sync_all();
+            }
+        }
+        Ok(CsvLog {
+            path,
+            stream,
+            sync_every,
+        })
     }
 
-    /// Runs on a blocking thread until the channel closes; then flushes and syncs.
+    /// Runs on a blocking thread until the channel closes; then flushes and syncs. Each
+    /// record reaches the file in one write (a kill never tears a line); the file is synced
+    /// every `sync_every` (a power cut loses at most that much).
     pub fn run(mut self, mut rx: mpsc::Receiver<Arc<Published>>, health: Arc<DaemonHealth>) {
         let mut failing = false;
+        let mut last_sync = Instant::now();
         while let Some(p) = rx.blocking_recv() {
-            let r = self.stream.write(&p.record);
+            let mut r = self.stream.write(&p.record);
+            if r.is_ok() && last_sync.elapsed() >= self.sync_every {
+                last_sync = Instant::now();
+                r = self.stream.get_mut().inner.get_ref().sync_data();
+            }
             match r {
                 Ok(()) => {
                     if failing {
@@ -146,7 +174,7 @@ impl CsvLog {
         }
         match self.stream.finish() {
             Ok(w) => {
-                if let Ok(f) = w.inner.inner.into_inner() {
+                if let Ok(f) = w.inner.into_inner() {
                     let _ = f.sync_all();
                 }
             }
@@ -170,14 +198,17 @@ mod tests {
     }
 
     #[test]
-    fn skip_first_line() {
-        let mut s = SkipFirstLine {
-            inner: Vec::new(),
-            skipping: true,
-        };
-        s.write_all(b"head").unwrap();
-        s.write_all(b"er\nrow1\n").unwrap();
-        s.write_all(b"row2\n").unwrap();
-        assert_eq!(s.inner, b"row1\nrow2\n");
+    fn an_earlier_file_is_kept_and_the_log_goes_on_in_a_new_one() {
+        let dir = std::env::temp_dir().join(format!("ft-csv-fresh-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("est.csv");
+        assert_eq!(fresh_path(&p), p);
+        std::fs::write(&p, "time_s\n1.0,torn").unwrap();
+        assert_eq!(fresh_path(&p), dir.join("est.1.csv"));
+        std::fs::write(dir.join("est.1.csv"), "x").unwrap();
+        std::fs::write(dir.join("est.2.csv"), "").unwrap();
+        assert_eq!(fresh_path(&p), dir.join("est.2.csv"));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

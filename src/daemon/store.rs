@@ -57,13 +57,16 @@ impl Clock {
 #[derive(Debug, Clone)]
 pub struct Store {
     latest: [[Option<(f64, f64)>; MAX_SOURCES]; CHANNEL_COUNT],
+    /// When each source's value last changed (s), for the stuck check.
+    changed_at: [[f64; MAX_SOURCES]; CHANNEL_COUNT],
     stale_after_s: [f64; CHANNEL_COUNT],
+    stuck_after_s: [f64; CHANNEL_COUNT],
     configured: [bool; CHANNEL_COUNT],
     /// Samples taken.
     pub samples: u64,
 }
 
-/// What the store held at one instant: value and age per input, and which were stale.
+/// What the store held at one instant: value and age per input, and which were stale or stuck.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Snapshot {
     /// The winning fresh value per input (canonical units), `None` when missing.
@@ -74,14 +77,24 @@ pub struct Snapshot {
     pub source: [Option<u8>; CHANNEL_COUNT],
     /// Bit per input (by [`Channel::index`]) that has sources configured but no fresh value.
     pub stale_mask: u16,
+    /// Bit per input whose fresh sources all hold a value frozen past the input's stuck limit
+    /// (the input is then missing for the model, like a stale one).
+    pub stuck_mask: u16,
 }
 
 impl Store {
-    /// An empty store; `configured` says which inputs have sources (only those can be stale).
-    pub fn new(stale_after_s: [f64; CHANNEL_COUNT], configured: [bool; CHANNEL_COUNT]) -> Self {
+    /// An empty store; `configured` says which inputs have sources (only those can be stale);
+    /// `stuck_after_s` is the stuck limit per input (0: not checked).
+    pub fn new(
+        stale_after_s: [f64; CHANNEL_COUNT],
+        stuck_after_s: [f64; CHANNEL_COUNT],
+        configured: [bool; CHANNEL_COUNT],
+    ) -> Self {
         Store {
             latest: [[None; MAX_SOURCES]; CHANNEL_COUNT],
+            changed_at: [[0.0; MAX_SOURCES]; CHANNEL_COUNT],
             stale_after_s,
+            stuck_after_s,
             configured,
             samples: 0,
         }
@@ -90,10 +103,23 @@ impl Store {
     /// Takes one sample (the newest wins per source).
     #[inline]
     pub fn put(&mut self, s: Sample) {
+        let c = s.channel.index();
         let p = usize::from(s.priority).min(MAX_SOURCES - 1);
-        let slot = &mut self.latest[s.channel.index()][p];
-        if slot.is_none_or(|(t, _)| s.t_s >= t) {
-            *slot = Some((s.t_s, s.value));
+        let slot = &mut self.latest[c][p];
+        match *slot {
+            Some((t, v)) if s.t_s >= t => {
+                // Bit-for-bit equality on purpose: a live sensor's value moves by at least one
+                // DBC step now and then; a frozen one repeats the same bits.
+                if v.to_bits() != s.value.to_bits() {
+                    self.changed_at[c][p] = s.t_s;
+                }
+                *slot = Some((s.t_s, s.value));
+            }
+            Some(_) => {}
+            None => {
+                self.changed_at[c][p] = s.t_s;
+                *slot = Some((s.t_s, s.value));
+            }
         }
         self.samples += 1;
     }
@@ -105,26 +131,38 @@ impl Store {
             ages_s: [None; CHANNEL_COUNT],
             source: [None; CHANNEL_COUNT],
             stale_mask: 0,
+            stuck_mask: 0,
         };
         for ch in Channel::ALL {
             let i = ch.index();
             let limit = self.stale_after_s[i];
+            let stuck_limit = self.stuck_after_s[i];
             let mut freshest: Option<f64> = None;
+            let mut stuck = false;
             for (p, slot) in self.latest[i].iter().enumerate() {
                 let Some((t, v)) = *slot else { continue };
                 let age = (now_s - t).max(0.0);
-                if age <= limit {
-                    snap.values[i] = Some(v);
-                    snap.ages_s[i] = Some(age);
-                    snap.source[i] = Some(p as u8);
-                    break;
-                }
                 freshest = Some(freshest.map_or(age, |f: f64| f.min(age)));
+                if age > limit {
+                    continue;
+                }
+                if stuck_limit > 0.0 && v != 0.0 && now_s - self.changed_at[i][p] > stuck_limit {
+                    stuck = true;
+                    continue;
+                }
+                snap.values[i] = Some(v);
+                snap.ages_s[i] = Some(age);
+                snap.source[i] = Some(p as u8);
+                break;
             }
             if snap.values[i].is_none() {
                 snap.ages_s[i] = freshest;
                 if self.configured[i] {
-                    snap.stale_mask |= 1 << i;
+                    if stuck {
+                        snap.stuck_mask |= 1 << i;
+                    } else {
+                        snap.stale_mask |= 1 << i;
+                    }
                 }
             }
         }
@@ -157,12 +195,22 @@ impl Snapshot {
 
     /// Names of the stale inputs.
     pub fn stale_names(&self) -> Vec<&'static str> {
-        Channel::ALL
-            .iter()
-            .filter(|c| self.stale_mask & (1 << c.index()) != 0)
-            .map(|c| c.column())
-            .collect()
+        mask_names(self.stale_mask)
     }
+
+    /// Names of the stuck inputs.
+    pub fn stuck_names(&self) -> Vec<&'static str> {
+        mask_names(self.stuck_mask)
+    }
+}
+
+/// The input names of the bits set in `mask`.
+fn mask_names(mask: u16) -> Vec<&'static str> {
+    Channel::ALL
+        .iter()
+        .filter(|c| mask & (1 << c.index()) != 0)
+        .map(|c| c.column())
+        .collect()
 }
 
 #[cfg(test)]
@@ -176,7 +224,7 @@ mod tests {
         let mut configured = [false; CHANNEL_COUNT];
         configured[Channel::Coolant.index()] = true;
         configured[Channel::Speed.index()] = true;
-        let mut s = Store::new(stale, configured);
+        let mut s = Store::new(stale, [0.0; CHANNEL_COUNT], configured);
         let put = |s: &mut Store, p: u8, t: f64, v: f64| {
             s.put(Sample {
                 channel: Channel::Coolant,
@@ -199,5 +247,55 @@ mod tests {
         assert!((snap.ages_s[Channel::Coolant.index()].unwrap() - 8.0).abs() < 1e-9);
         assert_eq!(snap.stale_names(), vec!["speed_kph", "coolant_c"]);
         assert_eq!(snap.inputs().speed_mps, 0.0);
+    }
+
+    #[test]
+    fn a_frozen_value_is_stuck_and_the_next_source_takes_over() {
+        let mut stuck = [0.0; CHANNEL_COUNT];
+        stuck[Channel::EngineRpm.index()] = 30.0;
+        let mut configured = [false; CHANNEL_COUNT];
+        configured[Channel::EngineRpm.index()] = true;
+        let mut s = Store::new([1.0; CHANNEL_COUNT], stuck, configured);
+        let rpm = |s: &mut Store, p: u8, t: f64, v: f64| {
+            s.put(Sample {
+                channel: Channel::EngineRpm,
+                priority: p,
+                t_s: t,
+                value: v,
+            })
+        };
+        let i = Channel::EngineRpm.index();
+        // Source 0 frozen at 2000 rpm from t = 0; source 1 alive; zero never counts as stuck.
+        for k in 0..=400 {
+            let t = f64::from(k) * 0.1;
+            rpm(&mut s, 0, t, 2000.0);
+            rpm(&mut s, 1, t, 1990.0 + f64::from(k % 7));
+        }
+        let snap = s.snapshot(25.0);
+        assert_eq!((snap.source[i], snap.stuck_mask), (Some(0), 0));
+        let snap = s.snapshot(40.0);
+        assert_eq!(
+            snap.source[i],
+            Some(1),
+            "past 30 s the frozen source is skipped"
+        );
+        assert_eq!(snap.stuck_mask, 0);
+        let mut only = Store::new([1.0; CHANNEL_COUNT], stuck, configured);
+        for k in 0..=400 {
+            rpm(&mut only, 0, f64::from(k) * 0.1, 2000.0);
+        }
+        let snap = only.snapshot(40.0);
+        assert_eq!(snap.values[i], None);
+        assert_eq!(snap.stuck_names(), vec!["engine_rpm"]);
+        assert_eq!(snap.stale_mask, 0);
+        let mut zero = Store::new([1.0; CHANNEL_COUNT], stuck, configured);
+        for k in 0..=400 {
+            rpm(&mut zero, 0, f64::from(k) * 0.1, 0.0);
+        }
+        assert_eq!(
+            zero.snapshot(40.0).values[i],
+            Some(0.0),
+            "engine off is not stuck"
+        );
     }
 }

@@ -8,7 +8,7 @@
 //! (counted) but never delays the estimator.
 
 use std::sync::{Arc, Mutex, PoisonError};
-use std::time::Duration;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use serde::Serialize;
 use tokio::sync::mpsc;
@@ -20,6 +20,7 @@ use crate::daemon::shutdown::Shutdown;
 use crate::daemon::store::{Clock, Snapshot, Store};
 use crate::estimator::{Estimator, EstimatorConfig, Mode};
 use crate::model::{Effect, Vehicle};
+use crate::persist::SavedState;
 use crate::signals::Channel;
 use crate::stream::{StreamJson, StreamRecord};
 
@@ -62,6 +63,8 @@ pub struct Published {
     pub stale_mask: u16,
     /// Names of the stale inputs.
     pub stale: Vec<&'static str>,
+    /// Names of the stuck inputs (frozen values, treated as missing).
+    pub stuck: Vec<&'static str>,
     /// Health counters.
     pub health: HealthSnapshot,
     /// Observer mode.
@@ -78,6 +81,7 @@ struct Line<'a> {
     distance_km: f64,
     state: EstimatorState,
     stale_inputs: &'a [&'static str],
+    stuck_inputs: &'a [&'static str],
     health: &'a HealthSnapshot,
 }
 
@@ -92,6 +96,7 @@ impl Published {
             distance_km: e.distance_m / 1000.0,
             state: self.state,
             stale_inputs: &self.stale,
+            stuck_inputs: &self.stuck,
             health: &self.health,
         };
         let mut s = serde_json::to_string(&line)
@@ -143,6 +148,8 @@ pub struct Ticker {
     pub notifier: Arc<Notifier>,
     /// Health summary interval (zero: off).
     pub health_log: Duration,
+    /// Where to offer the thermal state, and how often.
+    pub state: Option<(mpsc::Sender<SavedState>, Duration)>,
     /// Shutdown.
     pub shutdown: Shutdown,
 }
@@ -165,6 +172,12 @@ impl Ticker {
         let ping_every = self.notifier.watchdog().map(|w| w / 2);
         let mut last_health_log = Instant::now();
         let mut prev_stale: u16 = 0;
+        let mut prev_stuck: u16 = 0;
+        let mut last_save = Instant::now();
+        let mut last_ambient_c = self.config.default_ambient_c;
+        // Published times: the monotonic clock plus this offset, re-anchored when the system
+        // clock steps (so the stream's times follow NTP while ages and dt never jump).
+        let mut unix_offset_s = self.clock.unix_s(0.0);
         let mut prev_state = EstimatorState::Starting;
         let mut said_waiting = false;
         loop {
@@ -200,12 +213,52 @@ impl Ticker {
                 }
                 _ => nominal,
             };
+            if let Some(t) = last_now {
+                self.health.step_interval(now - t);
+            }
             last_now = Some(now);
+            if let Some(sys) = system_unix_s() {
+                let jump = sys - (unix_offset_s + now);
+                if jump.abs() > CLOCK_JUMP_S {
+                    inc(&self.health.clock_jumps);
+                    tracing::warn!(
+                        jump_s = format_args!("{jump:+.3}"),
+                        "the system clock stepped; published times follow it, ages and steps do not"
+                    );
+                    unix_offset_s = sys - now;
+                }
+            }
             let estimate = est.step(&snap.inputs(), dt);
             inc(&self.health.steps);
+            last_ambient_c = estimate.ambient_c;
+            if snap.stuck_mask != prev_stuck {
+                let newly = snap.stuck_mask & !prev_stuck;
+                for _ in 0..newly.count_ones() {
+                    inc(&self.health.stuck_events);
+                }
+                if newly != 0 {
+                    tracing::warn!(
+                        inputs = snap.stuck_names().join(", "),
+                        "inputs stuck (the same value past their stuck limit): the model supplies them"
+                    );
+                } else if snap.stuck_mask == 0 {
+                    tracing::info!("no input stuck any more");
+                }
+                prev_stuck = snap.stuck_mask;
+            }
+            if let Some((tx, every)) = &self.state {
+                if last_save.elapsed() >= *every {
+                    last_save = Instant::now();
+                    let _ = tx.try_send(SavedState::new(
+                        &est.thermal_state(),
+                        last_ambient_c,
+                        unix_offset_s + now,
+                    ));
+                }
+            }
             let state = if !speed_fresh {
                 EstimatorState::NoVehicleSpeed
-            } else if snap.stale_mask != 0 {
+            } else if snap.stale_mask != 0 || snap.stuck_mask != 0 {
                 EstimatorState::Degraded
             } else {
                 EstimatorState::Running
@@ -231,13 +284,14 @@ impl Ticker {
             let published = Arc::new(Published {
                 step: report.steps,
                 record: StreamRecord {
-                    time_s: self.clock.unix_s(now),
+                    time_s: unix_offset_s + now,
                     estimate,
                     ages_s: snap.ages_s,
                 },
                 state,
                 stale_mask: snap.stale_mask,
                 stale: snap.stale_names(),
+                stuck: snap.stuck_names(),
                 health: HealthSnapshot::collect(&self.buses, &self.health, uptime),
                 observer,
                 effects_on,
@@ -260,6 +314,30 @@ impl Ticker {
             }
             report.last = Some(published);
         }
+        if let Some((tx, _)) = self.state.take() {
+            if report.steps > 0 {
+                let now = self.clock.now_s();
+                let _ = tx
+                    .send(SavedState::new(
+                        &est.thermal_state(),
+                        last_ambient_c,
+                        unix_offset_s + now,
+                    ))
+                    .await;
+            }
+        }
         report
     }
+}
+
+/// A difference between the system clock and the monotonic one larger than this (s) is a
+/// clock step, not drift.
+const CLOCK_JUMP_S: f64 = 2.0;
+
+/// The system clock now (Unix seconds), if it is after 1970.
+fn system_unix_s() -> Option<f64> {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .ok()
+        .map(|d| d.as_secs_f64())
 }

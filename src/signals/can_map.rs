@@ -155,6 +155,11 @@ pub struct InputSpec {
     /// A value older than this (s) is missing; default per input.
     #[serde(default)]
     pub stale_after_s: Option<f64>,
+    /// A non-zero value that has not changed for this long (s) while its frames keep coming is
+    /// stuck (a frozen gateway or sensor) and treated as missing; 0 turns the check off;
+    /// default per input ([`default_stuck_after_s`]).
+    #[serde(default)]
+    pub stuck_after_s: Option<f64>,
     /// Sources in priority order.
     pub sources: Vec<SourceSpec>,
 }
@@ -342,6 +347,48 @@ impl BusMap {
         self.actions.get(msg).map_or(&[], |a| a.inputs.as_slice())
     }
 
+    /// What this bus is read for, message by message (DBC order): the message index and, per
+    /// signal used, its name and what it feeds (an input's column name with its priority, or
+    /// a flow meter's name). For `check-config` and the start-up log.
+    pub fn reads(&self) -> Vec<(usize, Vec<(String, String)>)> {
+        let msgs = self.dbc.messages();
+        let mut out = Vec::new();
+        for (mi, a) in self.actions.iter().enumerate() {
+            let Some(m) = msgs.get(mi) else { continue };
+            let name = |si: u16| {
+                m.signals
+                    .get(usize::from(si))
+                    .map_or_else(|| format!("#{si}"), |s| s.name.clone())
+            };
+            let mut used: Vec<(String, String)> = a
+                .inputs
+                .iter()
+                .map(|i| {
+                    (
+                        name(i.signal),
+                        format!("{} (source {})", i.channel.column(), i.priority + 1),
+                    )
+                })
+                .collect();
+            if let Some(ma) = &a.meter {
+                for (what, sig) in [
+                    ("rate", ma.rate.map(|r| r.0)),
+                    ("total", ma.total.map(|t| t.0)),
+                    ("temperature", ma.temp.map(|t| t.0)),
+                    ("status", ma.status.as_ref().map(|s| s.0)),
+                ] {
+                    if let Some(si) = sig {
+                        used.push((name(si), format!("flow meter #{} {what}", ma.meter)));
+                    }
+                }
+            }
+            if !used.is_empty() {
+                out.push((mi, used));
+            }
+        }
+        out
+    }
+
     /// The flow-meter action of message `msg`, if a meter lives there.
     pub(crate) fn meter_action(&self, msg: usize) -> Option<&MeterAction> {
         self.actions.get(msg).and_then(|a| a.meter.as_ref())
@@ -382,6 +429,8 @@ pub struct CanMap {
     pub buses: Vec<BusMap>,
     /// Staleness limit per input (s), by [`Channel::index`].
     pub stale_after_s: [f64; CHANNEL_COUNT],
+    /// Stuck limit per input (s; 0 = not checked), by [`Channel::index`].
+    pub stuck_after_s: [f64; CHANNEL_COUNT],
     /// A description of each source per input, in priority order (for logs and reports).
     pub sources: [Vec<String>; CHANNEL_COUNT],
     /// Flow meters.
@@ -464,6 +513,23 @@ pub fn default_can_stale_after_s() -> [f64; CHANNEL_COUNT] {
             | Channel::Elevation => 5.0,
             _ => 1.0,
         };
+    }
+    s
+}
+
+/// Default stuck limits (s; 0 = not checked). Only inputs that real sensors never hold
+/// bit-for-bit for half a minute while non-zero are checked: vehicle and engine speed, engine
+/// torque and fuel rate all carry noise finer than their DBC resolution. Temperatures, pedal,
+/// gear, A/C, pressure, elevation and grade can legitimately stand still.
+pub fn default_stuck_after_s() -> [f64; CHANNEL_COUNT] {
+    let mut s = [0.0; CHANNEL_COUNT];
+    for c in [
+        Channel::Speed,
+        Channel::EngineRpm,
+        Channel::EngineTorque,
+        Channel::FuelRate,
+    ] {
+        s[c.index()] = 30.0;
     }
     s
 }
@@ -905,6 +971,7 @@ impl CanMap {
         }
 
         let mut stale = default_can_stale_after_s();
+        let mut stuck = default_stuck_after_s();
         let mut sources: [Vec<String>; CHANNEL_COUNT] = Default::default();
         for (name, input) in spec.inputs {
             let key = format!("inputs.{name}");
@@ -925,6 +992,15 @@ impl CanMap {
                     ));
                 }
                 stale[ch.index()] = s;
+            }
+            if let Some(s) = input.stuck_after_s {
+                if !(s.is_finite() && (0.0..=86_400.0).contains(&s)) {
+                    return Err(ctx.err(
+                        format!("{key}.stuck_after_s"),
+                        format!("{s}: must be 0 (off) to 86400 s"),
+                    ));
+                }
+                stuck[ch.index()] = s;
             }
             if input.sources.is_empty() {
                 return Err(ctx.err(
@@ -1079,6 +1155,7 @@ impl CanMap {
             origin: origin.to_string(),
             buses,
             stale_after_s: stale,
+            stuck_after_s: stuck,
             sources,
             meters,
             fuel: fuel.clone(),
