@@ -244,3 +244,71 @@ fn cli_simulate_log_and_replay_it() {
         let _ = std::fs::remove_file(p);
     }
 }
+
+/// A logger whose clock steps (forwards an hour, later back ten minutes) mid-log: the steps
+/// are counted and named by line, the gaps removed, and the trip's estimate is the one of the
+/// log without them.
+#[test]
+fn clock_steps_in_a_log_are_counted_and_removed() {
+    let v = resolve::vehicle(None).unwrap();
+    let mut sc = Scenario::new(Cycle::named("hwfet").unwrap());
+    sc.start_c = Some(85.0);
+    let r = simulate(&v, &sc);
+    let cfg = Config::builtin(Some(&v)).unwrap();
+    let mut log = Vec::new();
+    write_candump(
+        &r.records,
+        &cfg.map,
+        &v.fuel,
+        &CandumpOptions::default(),
+        &mut log,
+    )
+    .unwrap();
+    let text = String::from_utf8(log).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let (a, b) = (lines.len() / 3, 2 * lines.len() / 3);
+    // "(1700000123.456789) can0 ..." with the seconds shifted by `by`.
+    let shift = |l: &str, by: i64| -> String {
+        let close = l.find(')').unwrap();
+        let (secs, micros) = l[1..close].split_once('.').unwrap();
+        let s: i64 = secs.parse().unwrap();
+        format!("({}.{micros}{}", s + by, &l[close..])
+    };
+    let mut stepped = String::new();
+    for (i, l) in lines.iter().enumerate() {
+        let by = if i >= b {
+            3600 - 600
+        } else if i >= a {
+            3600
+        } else {
+            0
+        };
+        stepped.push_str(&shift(l, by));
+        stepped.push('\n');
+    }
+    let map = Arc::clone(&cfg.map);
+    let (t0, s0) = read_candump(text.as_bytes(), "plain.log", &map);
+    let (t1, s1) = read_candump(stepped.as_bytes(), "stepped.log", &map);
+    assert_eq!((s0.clock_steps, s1.clock_steps), (0, 2));
+    let w: Vec<&String> = t1
+        .warnings
+        .iter()
+        .filter(|w| w.contains("step of the logger's clock"))
+        .collect();
+    assert_eq!(w.len(), 2, "{:?}", t1.warnings);
+    assert!(
+        w[0].contains(&format!("line {}:", a + 1)) && w[0].contains("+3600"),
+        "{}",
+        w[0]
+    );
+    assert!(w[1].contains("-600"), "{}", w[1]);
+    let run = |t: &fueltwin::signals::Trace| replay_trace(t, &v, &ReplayOptions::default(), |_| {});
+    let (p0, p1) = (run(&t0), run(&t1));
+    let d = 100.0 * (p1.fuel_predicted_g - p0.fuel_predicted_g).abs() / p0.fuel_predicted_g;
+    println!(
+        "clock steps: {:.1} g against {:.1} g without them ({d:.3} %); duration {:.0} s vs {:.0} s",
+        p1.fuel_predicted_g, p0.fuel_predicted_g, p1.duration_s, p0.duration_s
+    );
+    assert!(d < 0.5, "{d} %");
+    assert!((p1.duration_s - p0.duration_s).abs() < 1.0);
+}

@@ -1454,6 +1454,9 @@ pub struct LogStats {
     pub meter_wraps: u64,
     /// Lines whose time stamp is earlier than the line before.
     pub backwards: u64,
+    /// Steps of the logger's clock (a gap or a step back of more than
+    /// [`CLOCK_STEP_US`]): the time base is shifted so the trace runs on without the gap.
+    pub clock_steps: u64,
     /// Time stamp of the first frame (µs since the Unix epoch, or the log's origin); trace
     /// times are seconds since it.
     pub start_us: Option<u64>,
@@ -1462,6 +1465,12 @@ pub struct LogStats {
 }
 
 const MAX_WARNINGS: usize = 50;
+
+/// A jump of the log's time stamps larger than this (µs), forwards or backwards, is a step of
+/// the logger's clock (NTP after boot, an RTC set late) rather than traffic: every message
+/// of a powertrain bus repeats within a second, so ten seconds of silence with the log going
+/// on is not a drive. The gap is removed (the trace goes on one frame gap later) and counted.
+pub const CLOCK_STEP_US: u64 = 10_000_000;
 
 fn warn(trace: &mut Trace, msg: String) {
     trace.warning_count += 1;
@@ -1483,6 +1492,9 @@ pub fn read_candump<R: BufRead>(input: R, origin: &str, map: &Arc<CanMap>) -> (T
     // Interface id (as the reader interns them) → bus index, or None for other interfaces.
     let mut iface_bus: Vec<Option<Option<usize>>> = Vec::new();
     let mut last_us = 0u64;
+    // Clock steps: the raw stamp of the line before, and the shift applied since the last step.
+    let mut last_raw_us = 0u64;
+    let mut shift_us: i128 = 0;
     let mut first_unknown: Option<String> = None;
     while let Some(rec) = reader.read_record() {
         let rec = match rec {
@@ -1527,8 +1539,24 @@ pub fn read_candump<R: BufRead>(input: R, origin: &str, map: &Arc<CanMap>) -> (T
         };
         stats.frames += 1;
         builder.trace.rows += 1;
-        let start = *stats.start_us.get_or_insert(rec.timestamp_us);
-        if rec.timestamp_us < last_us {
+        let raw_us = rec.timestamp_us;
+        if stats.start_us.is_some() && raw_us.abs_diff(last_raw_us) > CLOCK_STEP_US {
+            stats.clock_steps += 1;
+            let jump_s = (raw_us as f64 - last_raw_us as f64) / 1e6;
+            if stats.clock_steps <= 3 {
+                warn(
+                    &mut builder.trace,
+                    format!("{origin}: line {line}: the time stamps jump by {jump_s:+.3} s; taken as a step of the logger's clock, the gap is removed"),
+                );
+            }
+            // Map this stamp to 10 ms after the latest time reached.
+            shift_us = i128::from(last_us) + 10_000 - i128::from(raw_us);
+        }
+        last_raw_us = raw_us;
+        let shifted = i128::from(raw_us) + shift_us;
+        let ts_us = u64::try_from(shifted.max(0)).unwrap_or(u64::MAX);
+        let start = *stats.start_us.get_or_insert(ts_us);
+        if ts_us < last_us {
             stats.backwards += 1;
             if stats.backwards <= 3 {
                 warn(
@@ -1537,13 +1565,13 @@ pub fn read_candump<R: BufRead>(input: R, origin: &str, map: &Arc<CanMap>) -> (T
                 );
             }
         }
-        last_us = last_us.max(rec.timestamp_us);
+        last_us = last_us.max(ts_us);
         stats.end_us = Some(last_us);
         let Some(bus) = bus else {
             stats.other_interface += 1;
             continue;
         };
-        let t = rec.timestamp_us.saturating_sub(start) as f64 / 1e6;
+        let t = ts_us.saturating_sub(start) as f64 / 1e6;
         let dec = &mut decoders[bus];
         match dec.on_frame(t, &rec.frame, |s| builder.push(s)) {
             FrameOutcome::Decoded {
