@@ -351,3 +351,83 @@ fn a_replayed_trip_shows_the_replay_summary() {
     let names: BTreeMap<_, _> = known(0.0).effect_fuel_gps;
     assert_eq!(names.len(), 7);
 }
+
+/// A stream from the daemon carries its fault counters and stuck inputs: the signal panel
+/// shows them (the field names are the daemon's own, serialised from its health type).
+#[test]
+fn daemon_faults_and_stuck_inputs_are_shown() {
+    use fueltwin::daemon::health::{BusHealthSnapshot, HealthSnapshot};
+    let mut health = HealthSnapshot {
+        step_interval_max_ms: 231.0,
+        stuck_events: 1,
+        clock_jumps: 2,
+        ..Default::default()
+    };
+    health.buses.insert(
+        "vehicle".into(),
+        BusHealthSnapshot {
+            interface: "vcan0".into(),
+            up: true,
+            error_frames: 3,
+            bus_off: 1,
+            unknown_ids: 7,
+            ..Default::default()
+        },
+    );
+    health.buses.insert(
+        "instrumentation".into(),
+        BusHealthSnapshot {
+            interface: "vcan1".into(),
+            up: false,
+            error_frames: 2,
+            reconnects: 4,
+            ..Default::default()
+        },
+    );
+    let mut st = WatchState::default();
+    for k in 0..=50 {
+        let mut v = serde_json::to_value(known(10.0 + k as f64 * 0.1)).unwrap();
+        v["health"] = serde_json::to_value(&health).unwrap();
+        v["stuck_inputs"] = serde_json::json!(["engine_rpm"]);
+        v["state"] = serde_json::json!("degraded");
+        st.ingest(Sample::parse_line(&v.to_string()).unwrap());
+    }
+    st.link = Link::Connected;
+    for (w, h) in [(80, 24), (120, 40), (200, 50)] {
+        let rows = screen(w, h, &st, &info());
+        let text = dump(&rows);
+        assert!(
+            health_cell(&rows, Channel::EngineRpm)
+                .trim_end()
+                .ends_with("STUCK"),
+            "{w}×{h}\n{text}"
+        );
+        assert!(!health_cell(&rows, Channel::Speed).contains("STUCK"));
+        let faults = rows
+            .iter()
+            .find(|r| r.contains(" faults "))
+            .unwrap_or_else(|| panic!("{w}×{h}: no fault line\n{text}"));
+        if w >= 120 {
+            for want in [
+                "err 5",
+                "bus-off 1",
+                "unknown 7",
+                "reconnect 4",
+                "stuck 1",
+                "clock 2",
+                "worst step 231 ms",
+                "DOWN vcan1",
+            ] {
+                assert!(faults.contains(want), "{w}×{h}: no `{want}` in {faults}");
+            }
+        } else {
+            assert!(
+                faults.contains("err 5") && faults.contains("bus-off 1"),
+                "{faults}"
+            );
+        }
+        for p in PANELS {
+            assert!(has(&rows, p), "{w}×{h}: no `{p}`\n{text}");
+        }
+    }
+}

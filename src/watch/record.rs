@@ -89,6 +89,72 @@ pub struct Sample {
     /// not sent.
     #[serde(default, deserialize_with = "ages_by_name")]
     pub age_s: [Option<f64>; CHANNEL_COUNT],
+    /// Inputs the daemon found stuck (a frozen value), by name; empty from a file.
+    #[serde(default)]
+    pub stuck_inputs: Vec<String>,
+    /// The daemon's fault counters, when the stream comes from `fueltwin run`.
+    #[serde(default)]
+    pub health: Option<DaemonFaults>,
+}
+
+/// The daemon's `health` field, reduced to what the screen shows: every fault counter summed
+/// over the buses, the buses that are down, and the step timing. Unknown fields are ignored and
+/// missing ones count zero, so an older or newer daemon still shows what it sends.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(default)]
+pub struct DaemonFaults {
+    /// Per bus, by bus name.
+    pub buses: BTreeMap<String, BusFaults>,
+    /// Steps that came late.
+    pub overruns: u64,
+    /// Longest interval between two steps since start (ms).
+    pub step_interval_max_ms: f64,
+    /// System-clock steps.
+    pub clock_jumps: u64,
+    /// Inputs that went stuck.
+    pub stuck_events: u64,
+    /// Slow readers dropped.
+    pub readers_dropped: u64,
+    /// CSV write errors.
+    pub csv_errors: u64,
+}
+
+/// One bus's fault counters as the daemon sends them.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(default)]
+pub struct BusFaults {
+    /// Interface.
+    pub interface: String,
+    /// Open and reading.
+    pub up: bool,
+    /// Error frames.
+    pub error_frames: u64,
+    /// Bus-off reports.
+    pub bus_off: u64,
+    /// Frames not matching the DBC.
+    pub decode_errors: u64,
+    /// Identifiers not in the DBC.
+    pub unknown_ids: u64,
+    /// Values out of range or invalid.
+    pub rejected_values: u64,
+    /// Reopenings after failures.
+    pub reconnects: u64,
+}
+
+impl DaemonFaults {
+    /// Sum of a per-bus counter.
+    pub fn total(&self, f: impl Fn(&BusFaults) -> u64) -> u64 {
+        self.buses.values().map(f).sum()
+    }
+
+    /// Interfaces that are down now.
+    pub fn down(&self) -> Vec<&str> {
+        self.buses
+            .values()
+            .filter(|b| !b.up)
+            .map(|b| b.interface.as_str())
+            .collect()
+    }
 }
 
 /// Longest part of a bad line quoted back in a message.
@@ -158,6 +224,8 @@ impl From<&StreamJson> for Sample {
             wind_band_low_gps: j.wind_band_low_gps,
             wind_band_high_gps: j.wind_band_high_gps,
             age_s,
+            stuck_inputs: Vec::new(),
+            health: None,
         }
     }
 }

@@ -100,6 +100,8 @@ pub struct SignalHealth {
     pub age_s: Option<f64>,
     /// Older than its staleness limit, or never seen.
     pub stale: bool,
+    /// Reported stuck by the daemon (a frozen value, treated as missing).
+    pub stuck: bool,
 }
 
 /// Everything the screen is drawn from.
@@ -304,6 +306,10 @@ impl WatchState {
                 channel: c,
                 age_s,
                 stale: age_s.is_none_or(|a| a > self.stale_after_s[c.index()]),
+                stuck: self
+                    .latest
+                    .as_ref()
+                    .is_some_and(|s| s.stuck_inputs.iter().any(|n| n == c.column())),
             }
         })
     }
@@ -362,6 +368,8 @@ mod tests {
             wind_band_low_gps: predicted - 0.05,
             wind_band_high_gps: predicted + 0.07,
             age_s: [Some(0.0); CHANNEL_COUNT],
+            stuck_inputs: Vec::new(),
+            health: None,
         }
     }
 

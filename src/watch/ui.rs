@@ -15,6 +15,7 @@ use ratatui::Frame;
 
 use crate::model::Effect;
 use crate::signals::CHANNEL_COUNT;
+use crate::watch::record::DaemonFaults;
 use crate::watch::state::{Link, SignalHealth, WatchState};
 
 /// What the screen shows besides the state: things the event loop knows (the source's name,
@@ -51,7 +52,9 @@ pub fn render(f: &mut Frame, st: &WatchState, info: &ScreenInfo) {
     let area = f.area();
     let right_w = if area.width >= 160 { 40 } else { 34 }.min(area.width / 2);
     let cols = ((area.width + 1) / (CELL_W + 1)).max(1) as usize;
-    let health_rows = CHANNEL_COUNT.div_ceil(cols) as u16;
+    // One more row for the daemon's fault line, when the stream carries it.
+    let faults_row = u16::from(st.latest().is_some_and(|s| s.health.is_some()));
+    let health_rows = CHANNEL_COUNT.div_ceil(cols) as u16 + faults_row;
     let [header, top, middle, health, footer] = Layout::vertical([
         Constraint::Length(1),
         Constraint::Min(PANEL_ROWS + 1),
@@ -499,11 +502,12 @@ fn health_panel(f: &mut Frame, st: &WatchState, area: Rect, cols: usize) {
     ]);
     let cell = |x: &SignalHealth| {
         let name = format!("{:<13} {:>6} ", x.channel.short(), age_text(x.age_s));
+        let bad = x.stale || x.stuck;
         vec![
-            if x.stale { name.red() } else { name.into() },
-            if x.stale {
+            if bad { name.red() } else { name.into() },
+            if bad {
                 Span::styled(
-                    "STALE",
+                    if x.stuck { "STUCK" } else { "STALE" },
                     Style::new()
                         .fg(Color::White)
                         .bg(Color::Red)
@@ -519,7 +523,46 @@ fn health_panel(f: &mut Frame, st: &WatchState, area: Rect, cols: usize) {
         .chunks(cols)
         .map(|row| Line::from(row.iter().flat_map(cell).collect::<Vec<_>>()))
         .collect();
-    f.render_widget(Paragraph::new(lines).block(panel(title)), area);
+    let mut block = panel(title);
+    if let Some(faults) = st.latest().and_then(|s| s.health.as_ref()) {
+        block = block
+            .borders(Borders::TOP | Borders::BOTTOM)
+            .title_bottom(faults_line(faults));
+    }
+    f.render_widget(Paragraph::new(lines).block(block), area);
+}
+
+/// The daemon's fault counters in one line (summed over the buses), red where non-zero, so a
+/// bus fault is seen without leaving the screen: error frames, bus-off, frames that do not
+/// match the DBC, unknown identifiers, rejected values, reconnects, stuck inputs, clock steps,
+/// late steps with the worst step interval, and any interface that is down.
+pub fn faults_line(h: &DaemonFaults) -> Line<'static> {
+    // Most telling first: a narrow terminal cuts the line from the right.
+    let mut spans: Vec<Span<'static>> = vec![" faults ".bold()];
+    let down = h.down();
+    if !down.is_empty() {
+        spans.push(format!("DOWN {} ", down.join(",")).white().on_red().bold());
+    }
+    let count = |spans: &mut Vec<Span<'static>>, name: &str, n: u64| {
+        let t = format!("{name} {n} ");
+        spans.push(if n > 0 { t.red().bold() } else { t.dark_gray() });
+    };
+    count(&mut spans, "bus-off", h.total(|b| b.bus_off));
+    count(&mut spans, "err", h.total(|b| b.error_frames));
+    count(&mut spans, "stuck", h.stuck_events);
+    let worst = format!("worst step {:.0} ms ", h.step_interval_max_ms);
+    spans.push(if h.step_interval_max_ms > 150.0 {
+        worst.red().bold()
+    } else {
+        worst.dark_gray()
+    });
+    count(&mut spans, "clock", h.clock_jumps);
+    count(&mut spans, "late", h.overruns);
+    count(&mut spans, "bad", h.total(|b| b.decode_errors));
+    count(&mut spans, "unknown", h.total(|b| b.unknown_ids));
+    count(&mut spans, "rejected", h.total(|b| b.rejected_values));
+    count(&mut spans, "reconnect", h.total(|b| b.reconnects));
+    Line::from(spans)
 }
 
 #[cfg(test)]
