@@ -56,7 +56,7 @@ fn socket_path(dir: &Path) -> PathBuf {
 }
 
 /// The shipped configuration on vcan0/vcan1 with outputs in `dir` (the socket in /tmp).
-fn write_config(dir: &Path) -> PathBuf {
+fn write_config(dir: &Path, extra_publish: &str) -> PathBuf {
     let head = BUILTIN_CONFIG
         .split("# --- outputs")
         .next()
@@ -64,7 +64,7 @@ fn write_config(dir: &Path) -> PathBuf {
         .replace("interface = \"can0\"", "interface = \"vcan0\"")
         .replace("interface = \"can1\"", "interface = \"vcan1\"");
     let text = format!(
-        "{head}\n[publish]\nsocket = \"{}\"\ncsv = \"{}\"\n[daemon]\nreconnect_min_ms = 50\nreconnect_max_ms = 500\nhealth_log_s = 0\n",
+        "{head}\n[publish]\nsocket = \"{}\"\ncsv = \"{}\"\n{extra_publish}\n[daemon]\nreconnect_min_ms = 50\nreconnect_max_ms = 500\nhealth_log_s = 0\n",
         socket_path(dir).display(),
         dir.join("est.csv").display()
     );
@@ -84,7 +84,12 @@ struct Daemon {
 
 impl Daemon {
     fn start(dir: &Path) -> Daemon {
-        let cfg = write_config(dir);
+        Self::start_with(dir, "")
+    }
+
+    /// With more lines in `[publish]` (socket mode, CAN output).
+    fn start_with(dir: &Path, extra_publish: &str) -> Daemon {
+        let cfg = write_config(dir, extra_publish);
         let log = dir.join("daemon.log");
         let child = Command::new(BIN)
             .args(["run", "--allow-root", "--config"])
@@ -305,6 +310,15 @@ fn feeder(
     frames: Vec<(u64, usize, CanFrame)>,
     stop: Arc<AtomicBool>,
 ) -> std::thread::JoinHandle<()> {
+    feeder_at(frames, stop, 1)
+}
+
+/// [`feeder`] at `speed` times the log's rate (a flood with `speed` 10).
+fn feeder_at(
+    frames: Vec<(u64, usize, CanFrame)>,
+    stop: Arc<AtomicBool>,
+    speed: u64,
+) -> std::thread::JoinHandle<()> {
     std::thread::spawn(move || {
         let open = |i: usize| socketcan::CanFdSocket::open(vcan_common::IFACES[i]).ok();
         let mut socks = [open(0), open(1)];
@@ -316,7 +330,7 @@ fn feeder(
                 if stop.load(Ordering::Relaxed) {
                     return;
                 }
-                let due = Duration::from_micros(lap * span + t);
+                let due = Duration::from_micros((lap * span + t) / speed);
                 if let Some(w) = due.checked_sub(start.elapsed()) {
                     std::thread::sleep(w);
                 }
@@ -468,4 +482,223 @@ fn daemon_recovers_from_interfaces_going_away_and_counts_bad_frames() {
         .unwrap()
         .read_to_string(&mut s);
     assert!(s.ends_with('\n'));
+}
+
+/// The stream's JSON lines received since `from`.
+fn since(d: &Daemon, from: usize) -> Vec<Value> {
+    d.lines.lock().unwrap()[from..].to_vec()
+}
+
+/// Faults of issue 7 in one run, each followed by "and it keeps stepping": a 10× flood, error
+/// frames (bus-off, error passive), the vehicle interface deleted and made again, a step of
+/// the system clock (VM only). Then security: the socket's mode and owner, a reader that
+/// writes is refused, and fueltwin's frames appear on the interface configured for them and on
+/// no other (vcan0, the vehicle bus, and vcan2, which the configuration does not name).
+#[test]
+fn faults_are_counted_the_step_holds_and_nothing_leaks() {
+    std::env::set_var("FUELTWIN_VM_TIMEOUT", "300");
+    let Some(env) =
+        vcan_common::in_vcan_env_or_reexec("faults_are_counted_the_step_holds_and_nothing_leaks")
+    else {
+        return;
+    };
+    let dir = env.work_path("faults");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let trip = dir.join("trip.log");
+    write_trip(&trip, 10);
+    if !vcan_common::iface_exists("vcan2") {
+        env.create("vcan2");
+    }
+    env.link_up("vcan2");
+    // Listeners on every interface before the daemon starts: what fueltwin sends shows up.
+    let listen = |i: &str| {
+        vcan_common::Collector::start(
+            vcan_common::open_can_fd(i),
+            200_000,
+            Duration::from_secs(120),
+        )
+    };
+    let (on0, on1, on2) = (listen("vcan0"), listen("vcan1"), listen("vcan2"));
+    let d = Daemon::start_with(
+        &dir,
+        "socket_mode = \"0640\"\n[publish.can]\ninterface = \"vcan1\"\n",
+    );
+    let stop = Arc::new(AtomicBool::new(false));
+    let frames = frames_of(&trip);
+    let feed = feeder(frames.clone(), Arc::clone(&stop));
+    let running = |d: &Daemon| d.last().is_some_and(|l| l["state"] == "running");
+    assert!(
+        vcan_common::wait_until(Duration::from_secs(10), || running(&d)),
+        "{}",
+        d.log_text()
+    );
+    let steps_now = |d: &Daemon| d.last().unwrap()["health"]["steps"].as_u64().unwrap();
+    // Steps per second over `secs` of wall time.
+    let rate = |d: &Daemon, secs: f64| {
+        let (s0, t0) = (steps_now(d), Instant::now());
+        std::thread::sleep(Duration::from_secs_f64(secs));
+        (steps_now(d) - s0) as f64 / t0.elapsed().as_secs_f64()
+    };
+    let mut report = Vec::new();
+
+    // 1. A 10× flood on both buses for 5 s, on top of the normal traffic.
+    let f0 = bus_health(&d, "vehicle", "frames");
+    let flood_stop = Arc::new(AtomicBool::new(false));
+    let flood = feeder_at(frames.clone(), Arc::clone(&flood_stop), 10);
+    let hz = rate(&d, 5.0);
+    flood_stop.store(true, Ordering::Relaxed);
+    let _ = flood.join();
+    let flood_frames = bus_health(&d, "vehicle", "frames") - f0;
+    report.push(format!(
+        "flood: {flood_frames} vehicle frames in 5 s ({:.0}/s), {hz:.2} steps/s",
+        flood_frames as f64 / 5.0
+    ));
+    assert!(hz > 8.5, "steps/s under the flood: {hz}");
+    assert!(running(&d), "{}", d.log_text());
+
+    // 2. Error frames: bus-off, then error passive (controller problem), on vcan0.
+    let tx = vcan_common::open_can_fd("vcan0");
+    let busoff = CanFrame::new_error(0x40, &[0; 8]).unwrap();
+    let passive = CanFrame::new_error(0x04, &[0, 0x10, 0, 0, 0, 0, 0, 0]).unwrap();
+    let results: Vec<bool> = [busoff, passive, busoff]
+        .iter()
+        .map(|f| tx.write_frame(&to_socketcan(f).unwrap()).is_ok())
+        .collect();
+    let sent = results.iter().all(|ok| *ok);
+    report.push(format!("error frames written to vcan0: {sent}"));
+    assert!(sent, "vcan takes error frames from a raw socket");
+    assert!(
+        vcan_common::wait_until(Duration::from_secs(5), || {
+            bus_health(&d, "vehicle", "bus_off") >= 2
+                && bus_health(&d, "vehicle", "error_passive") >= 1
+                && bus_health(&d, "vehicle", "error_frames") >= 3
+        }),
+        "{:?}",
+        d.last().map(|l| l["health"].clone())
+    );
+    let hz = rate(&d, 2.0);
+    report.push(format!("after bus-off and error frames: {hz:.2} steps/s"));
+    assert!(hz > 8.5);
+
+    // 3. The vehicle interface deleted and made again.
+    let r0 = bus_health(&d, "vehicle", "reconnects");
+    let mut seen0 = vec![on0.stop()];
+    env.delete("vcan0");
+    let hz_gone = rate(&d, 1.5);
+    let gone = d.last().unwrap();
+    assert_eq!(gone["health"]["buses"]["vehicle"]["up"], false, "{gone}");
+    env.create("vcan0");
+    env.set_mtu("vcan0", vcan_common::CANFD_MTU);
+    env.link_up("vcan0");
+    let on0 = listen("vcan0");
+    assert!(
+        vcan_common::wait_until(Duration::from_secs(15), || bus_health(
+            &d,
+            "vehicle",
+            "reconnects"
+        ) > r0
+            && running(&d)),
+        "{}",
+        d.log_text()
+    );
+    report.push(format!(
+        "vcan0 deleted: {hz_gone:.2} steps/s while gone; reopened"
+    ));
+    assert!(hz_gone > 8.5);
+
+    // 4. The system clock steps an hour ahead (only in the throwaway VM).
+    if env.place == vcan_common::Place::Vm {
+        let before = d.last().unwrap()["time_s"].as_f64().unwrap();
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: valid pointers; CLOCK_REALTIME of the VM, which the test owns.
+        unsafe {
+            libc::clock_gettime(libc::CLOCK_REALTIME, &mut ts);
+            ts.tv_sec += 3600;
+            assert_eq!(libc::clock_settime(libc::CLOCK_REALTIME, &ts), 0);
+        }
+        assert!(
+            vcan_common::wait_until(Duration::from_secs(5), || d
+                .last()
+                .and_then(|l| l["health"]["clock_jumps"].as_u64())
+                .unwrap_or(0)
+                >= 1),
+            "{}",
+            d.log_text()
+        );
+        let after = d.last().unwrap()["time_s"].as_f64().unwrap();
+        report.push(format!("clock stepped: time_s {before:.1} -> {after:.1}"));
+        assert!(after - before > 3500.0);
+        assert!(rate(&d, 1.0) > 8.5);
+    }
+
+    // 5. Security: the socket's mode and owner; a reader that writes gets nothing in.
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    let meta = std::fs::symlink_metadata(socket_path(&dir)).unwrap();
+    assert_eq!(meta.permissions().mode() & 0o777, 0o640);
+    // SAFETY: no preconditions.
+    assert_eq!(meta.uid(), unsafe { libc::geteuid() });
+    report.push(format!(
+        "socket mode {:o} uid {} gid {}",
+        meta.permissions().mode() & 0o777,
+        meta.uid(),
+        meta.gid()
+    ));
+    let mut talker = UnixStream::connect(socket_path(&dir)).unwrap();
+    let mut first = String::new();
+    BufReader::new(talker.try_clone().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert!(first.starts_with('{'), "{first}");
+    use std::io::Write;
+    let wrote = talker.write_all(b"{\"command\":\"shutdown\"}\nstop\n");
+    report.push(format!("a reader writing to the socket: {wrote:?}"));
+    assert!(wrote.is_err(), "the daemon's socket must not take input");
+    let n = d.lines.lock().unwrap().len();
+    std::thread::sleep(Duration::from_secs(1));
+    assert!(since(&d, n).len() >= 8, "still publishing");
+
+    stop.store(true, Ordering::Relaxed);
+    let _ = feed.join();
+    let last = d.last().unwrap();
+    let worst = last["health"]["step_interval_max_ms"].as_f64().unwrap();
+    report.push(format!("worst step interval over the run: {worst:.1} ms"));
+    let (_lines, log) = d.stop();
+    assert!(worst < 300.0, "worst step interval {worst} ms\n{log}");
+    assert!(log.contains("bus-off reported"), "{log}");
+
+    // 6. Only vcan1 carried fueltwin's frames.
+    let ours = fueltwin::daemon::publish_can::OutputLayout::new(
+        &fueltwin::signals::can_map::DbcResolver::new(None)
+            .load("dbc/fueltwin.dbc")
+            .unwrap(),
+    )
+    .unwrap()
+    .ids();
+    let count_ours = |c: vcan_common::Collected<_>| -> usize {
+        c.frames
+            .iter()
+            .filter(|f: &&socketcan::CanAnyFrame| {
+                fueltwin::daemon::bus::from_socketcan(f)
+                    .is_some_and(|f| !f.is_extended() && !f.is_error() && ours.contains(&f.id()))
+            })
+            .count()
+    };
+    seen0.push(on0.stop());
+    let n0: usize = seen0.into_iter().map(count_ours).sum();
+    let (n1, n2) = (count_ours(on1.stop()), count_ours(on2.stop()));
+    report.push(format!(
+        "fueltwin frames seen: vcan0 {n0}, vcan1 {n1} (configured), vcan2 {n2}"
+    ));
+    println!("{}", report.join("\n"));
+    assert!(n1 > 50, "the configured interface carries the output: {n1}");
+    assert_eq!(
+        n2, 0,
+        "nothing on an interface the configuration does not name"
+    );
+    // vcan0 also carries the replayed log; none of its identifiers are fueltwin's.
+    assert_eq!(n0, 0, "nothing on the vehicle bus");
 }

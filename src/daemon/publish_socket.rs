@@ -110,6 +110,16 @@ fn set_send_buffer(stream: &UnixStream, bytes: usize) {
     }
 }
 
+/// Shuts the reading side of a reader's connection: the stream is one way, the daemon takes
+/// no command from anyone, and a reader that writes gets EPIPE at once instead of filling a
+/// buffer nobody reads.
+fn refuse_input(stream: &UnixStream) {
+    // SAFETY: a valid socket descriptor; shutdown has no other precondition.
+    unsafe {
+        libc::shutdown(stream.as_raw_fd(), libc::SHUT_RD);
+    }
+}
+
 struct Reader {
     id: u64,
     tx: mpsc::Sender<Arc<str>>,
@@ -137,6 +147,7 @@ pub async fn run(
                         continue;
                     }
                     set_send_buffer(&stream, cfg.send_buffer);
+                    refuse_input(&stream);
                     let (tx, mut lines) = mpsc::channel::<Arc<str>>(cfg.queue);
                     let id = next_id;
                     next_id += 1;
