@@ -53,6 +53,9 @@ impl Clock {
     }
 }
 
+/// Below this vehicle speed (km/h) the vehicle stands still, for the stuck check.
+const STANDSTILL_KPH: f64 = 0.5;
+
 /// Latest values per input and source.
 #[derive(Debug, Clone)]
 pub struct Store {
@@ -61,6 +64,9 @@ pub struct Store {
     changed_at: [[f64; MAX_SOURCES]; CHANNEL_COUNT],
     stale_after_s: [f64; CHANNEL_COUNT],
     stuck_after_s: [f64; CHANNEL_COUNT],
+    /// Last time the vehicle stood still (s): an idle governor may hold engine speed, torque
+    /// and fuel rate to the bit at a standstill, so the stuck clock only runs while moving.
+    last_standstill_s: f64,
     configured: [bool; CHANNEL_COUNT],
     /// Samples taken.
     pub samples: u64,
@@ -95,6 +101,7 @@ impl Store {
             changed_at: [[0.0; MAX_SOURCES]; CHANNEL_COUNT],
             stale_after_s,
             stuck_after_s,
+            last_standstill_s: f64::NEG_INFINITY,
             configured,
             samples: 0,
         }
@@ -104,6 +111,9 @@ impl Store {
     #[inline]
     pub fn put(&mut self, s: Sample) {
         let c = s.channel.index();
+        if s.channel == Channel::Speed && s.value.abs() < STANDSTILL_KPH {
+            self.last_standstill_s = self.last_standstill_s.max(s.t_s);
+        }
         let p = usize::from(s.priority).min(MAX_SOURCES - 1);
         let slot = &mut self.latest[c][p];
         match *slot {
@@ -146,7 +156,8 @@ impl Store {
                 if age > limit {
                     continue;
                 }
-                if stuck_limit > 0.0 && v != 0.0 && now_s - self.changed_at[i][p] > stuck_limit {
+                let unchanged_since = self.changed_at[i][p].max(self.last_standstill_s);
+                if stuck_limit > 0.0 && v != 0.0 && now_s - unchanged_since > stuck_limit {
                     stuck = true;
                     continue;
                 }
@@ -297,5 +308,23 @@ mod tests {
             Some(0.0),
             "engine off is not stuck"
         );
+        // A governed idle at a standstill holds its value: not stuck until the car moves off.
+        let mut idle = Store::new([1.0; CHANNEL_COUNT], stuck, configured);
+        for k in 0..=400 {
+            let t = f64::from(k) * 0.1;
+            rpm(&mut idle, 0, t, 650.0);
+            idle.put(Sample {
+                channel: Channel::Speed,
+                priority: 0,
+                t_s: t,
+                value: if k < 200 {
+                    0.0
+                } else {
+                    30.0 + f64::from(k) * 0.01
+                },
+            });
+        }
+        assert_eq!(idle.snapshot(40.0).values[i], Some(650.0));
+        assert_eq!(idle.snapshot(40.0).stuck_mask, 0);
     }
 }
