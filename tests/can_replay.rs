@@ -312,3 +312,55 @@ fn clock_steps_in_a_log_are_counted_and_removed() {
     assert!(d < 0.5, "{d} %");
     assert!((p1.duration_s - p0.duration_s).abs() < 1.0);
 }
+
+/// A gateway that freezes engine speed mid-drive: the offline replay applies the daemon's stuck
+/// rule (30 s unchanged while moving), names the line, and the model supplies engine speed from
+/// then on, so the estimate is the one of a log without engine speed there.
+#[test]
+fn a_frozen_engine_speed_is_stuck_offline_too() {
+    let v = resolve::vehicle(None).unwrap();
+    let mut sc = Scenario::new(Cycle::named("hwfet").unwrap());
+    sc.start_c = Some(85.0);
+    let r = simulate(&v, &sc);
+    let mut frozen = r.records.clone();
+    let from = frozen.len() / 3;
+    let held = frozen[from].engine_rpm;
+    for x in &mut frozen[from..] {
+        x.engine_rpm = held;
+    }
+    let cfg = Config::builtin(Some(&v)).unwrap();
+    let log_of = |recs: &[fueltwin::sim::SimRecord]| {
+        let mut log = Vec::new();
+        write_candump(
+            recs,
+            &cfg.map,
+            &v.fuel,
+            &CandumpOptions::default(),
+            &mut log,
+        )
+        .unwrap();
+        log
+    };
+    let map = Arc::clone(&cfg.map);
+    let (t, st) = read_candump(log_of(&frozen).as_slice(), "frozen.log", &map);
+    assert_eq!(st.stuck_events, 1, "{:?}", t.warnings);
+    let w = t
+        .warnings
+        .iter()
+        .find(|w| w.contains("engine_rpm has not changed for 30 s while moving"))
+        .unwrap_or_else(|| panic!("{:?}", t.warnings));
+    assert!(w.contains("frozen.log: line "), "{w}");
+    // Stuck from 30 s after the freeze on: the trace has no engine speed there.
+    let t_freeze = frozen[from].time_s;
+    // (HWFET stops only at its end, where the standstill ends the stuck episode.)
+    let rpm = t.series(Channel::EngineRpm);
+    let before = rpm.iter().filter(|(ts, _)| *ts < t_freeze + 29.0).count();
+    let in_gap = rpm
+        .iter()
+        .filter(|(ts, _)| *ts > t_freeze + 30.5 && *ts < t_freeze + 400.0)
+        .count();
+    println!("freeze at {t_freeze:.1} s; engine speed samples before {before}, in the stuck span {in_gap}");
+    assert!(before > 1000 && in_gap == 0, "{before} {in_gap}");
+    let (_, st_plain) = read_candump(log_of(&r.records).as_slice(), "plain.log", &map);
+    assert_eq!(st_plain.stuck_events, 0);
+}

@@ -1404,30 +1404,73 @@ pub struct TraceBuilder {
     pub trace: Trace,
     last_t: [[f64; MAX_SOURCES]; CHANNEL_COUNT],
     stale_after_s: [f64; CHANNEL_COUNT],
+    /// The daemon's stuck rule ([`crate::daemon::store`]), so live and replay agree: per
+    /// source the last value and when it last changed, the last standstill, the limits.
+    last_v: [[f64; MAX_SOURCES]; CHANNEL_COUNT],
+    changed_at: [[f64; MAX_SOURCES]; CHANNEL_COUNT],
+    stuck: [[bool; MAX_SOURCES]; CHANNEL_COUNT],
+    last_standstill_s: f64,
+    stuck_after_s: [f64; CHANNEL_COUNT],
+    /// Times a source went stuck.
+    pub stuck_events: u64,
 }
 
 impl TraceBuilder {
-    /// An empty trace from `origin`, with the map's staleness limits.
+    /// An empty trace from `origin`, with the map's staleness limits and no stuck check.
     pub fn new(origin: &str, stale_after_s: [f64; CHANNEL_COUNT]) -> Self {
         TraceBuilder {
             trace: Trace::new(origin),
             last_t: [[f64::NEG_INFINITY; MAX_SOURCES]; CHANNEL_COUNT],
             stale_after_s,
+            last_v: [[f64::NAN; MAX_SOURCES]; CHANNEL_COUNT],
+            changed_at: [[f64::NEG_INFINITY; MAX_SOURCES]; CHANNEL_COUNT],
+            stuck: [[false; MAX_SOURCES]; CHANNEL_COUNT],
+            last_standstill_s: f64::NEG_INFINITY,
+            stuck_after_s: [0.0; CHANNEL_COUNT],
+            stuck_events: 0,
         }
     }
 
-    /// Adds one sample, if no better source is fresh.
+    /// With the map's stuck limits (s; 0 = not checked): a non-zero value unchanged to the bit
+    /// for longer than its limit while the vehicle moves is dropped, as the daemon drops it.
+    pub fn with_stuck(mut self, stuck_after_s: [f64; CHANNEL_COUNT]) -> Self {
+        self.stuck_after_s = stuck_after_s;
+        self
+    }
+
+    /// Adds one sample, if no better source is fresh (a stuck source is not fresh). Returns
+    /// the input when this sample made its source stuck (for a warning naming the line).
     #[inline]
-    pub fn push(&mut self, s: Sample) {
+    pub fn push(&mut self, s: Sample) -> Option<Channel> {
         let i = s.channel.index();
         let p = usize::from(s.priority).min(MAX_SOURCES - 1);
+        if s.channel == Channel::Speed && s.value.abs() < 0.5 {
+            self.last_standstill_s = self.last_standstill_s.max(s.t_s);
+        }
+        let limit_stuck = self.stuck_after_s[i];
+        if limit_stuck > 0.0 {
+            if self.last_v[i][p].to_bits() != s.value.to_bits() {
+                self.last_v[i][p] = s.value;
+                self.changed_at[i][p] = s.t_s;
+            }
+            let since = self.changed_at[i][p].max(self.last_standstill_s);
+            let now_stuck = s.value != 0.0 && s.t_s - since > limit_stuck;
+            let went_stuck = now_stuck && !self.stuck[i][p];
+            self.stuck_events += u64::from(went_stuck);
+            self.stuck[i][p] = now_stuck;
+            if now_stuck {
+                return went_stuck.then_some(s.channel);
+            }
+        }
         let limit = s.t_s - self.stale_after_s[i];
         let lt = &mut self.last_t[i];
-        let better_fresh = lt[..p].iter().any(|&t| t >= limit);
+        let stuck = &self.stuck[i];
+        let better_fresh = (0..p).any(|q| lt[q] >= limit && !stuck[q]);
         lt[p] = s.t_s;
         if !better_fresh {
             self.trace.push(s.channel, s.t_s, s.value);
         }
+        None
     }
 }
 
@@ -1454,6 +1497,8 @@ pub struct LogStats {
     pub meter_wraps: u64,
     /// Lines whose time stamp is earlier than the line before.
     pub backwards: u64,
+    /// Times an input's source went stuck (the daemon's rule: unchanged while moving).
+    pub stuck_events: u64,
     /// Steps of the logger's clock (a gap or a step back of more than
     /// [`CLOCK_STEP_US`]): the time base is shifted so the trace runs on without the gap.
     pub clock_steps: u64,
@@ -1487,7 +1532,7 @@ pub fn read_candump<R: BufRead>(input: R, origin: &str, map: &Arc<CanMap>) -> (T
     let mut decoders: Vec<BusDecoder> = (0..map.buses.len())
         .map(|b| BusDecoder::new(Arc::clone(map), b))
         .collect();
-    let mut builder = TraceBuilder::new(origin, map.stale_after_s);
+    let mut builder = TraceBuilder::new(origin, map.stale_after_s).with_stuck(map.stuck_after_s);
     let mut stats = LogStats::default();
     // Interface id (as the reader interns them) → bus index, or None for other interfaces.
     let mut iface_bus: Vec<Option<Option<usize>>> = Vec::new();
@@ -1573,7 +1618,23 @@ pub fn read_candump<R: BufRead>(input: R, origin: &str, map: &Arc<CanMap>) -> (T
         };
         let t = ts_us.saturating_sub(start) as f64 / 1e6;
         let dec = &mut decoders[bus];
-        match dec.on_frame(t, &rec.frame, |s| builder.push(s)) {
+        let mut went_stuck = None;
+        let outcome = dec.on_frame(t, &rec.frame, |s| {
+            if let Some(c) = builder.push(s) {
+                went_stuck = Some(c);
+            }
+        });
+        if let Some(c) = went_stuck {
+            stats.stuck_events += 1;
+            if stats.stuck_events <= 5 {
+                let limit = map.stuck_after_s[c.index()];
+                warn(
+                    &mut builder.trace,
+                    format!("{origin}: line {line}: {} has not changed for {limit} s while moving: stuck, treated as missing until it changes", c.column()),
+                );
+            }
+        }
+        match outcome {
             FrameOutcome::Decoded {
                 message,
                 problem: Some(p),
@@ -1816,11 +1877,21 @@ sources = [{{ bus = "vehicle", signal = "AirAmb_P_Actl" }}]
                 &[("TcBank", 0.0), ("TcCoolant_C", c), ("TcOpenCircuit", open)],
             )
         };
-        veh.on_frame(0.0, &ecu(40.0), |s| b.push(s));
-        ins.on_frame(0.5, &tc(41.5, 0.0), |s| b.push(s));
-        veh.on_frame(1.0, &ecu(40.0), |s| b.push(s));
-        ins.on_frame(1.5, &tc(41.6, 2.0), |s| b.push(s)); // open circuit: invalid
-        veh.on_frame(4.0, &ecu(42.0), |s| b.push(s));
+        veh.on_frame(0.0, &ecu(40.0), |s| {
+            b.push(s);
+        });
+        ins.on_frame(0.5, &tc(41.5, 0.0), |s| {
+            b.push(s);
+        });
+        veh.on_frame(1.0, &ecu(40.0), |s| {
+            b.push(s);
+        });
+        ins.on_frame(1.5, &tc(41.6, 2.0), |s| {
+            b.push(s);
+        }); // open circuit: invalid
+        veh.on_frame(4.0, &ecu(42.0), |s| {
+            b.push(s);
+        });
         let s = b.trace.series(Channel::Coolant);
         assert_eq!(s, &[(0.0, 40.0), (0.5, 41.5), (4.0, 42.0)]);
         assert_eq!(ins.counters.invalid, 1);
@@ -1828,7 +1899,9 @@ sources = [{{ bus = "vehicle", signal = "AirAmb_P_Actl" }}]
         veh.on_frame(
             5.0,
             &enc(0, "Engine_Data_7_CG1", &[("AirAmb_P_Actl", 1010.0)]),
-            |s| b.push(s),
+            |s| {
+                b.push(s);
+            },
         );
         assert_eq!(b.trace.series(Channel::Baro), &[(5.0, 101.0)]);
         // Unknown identifier, error frame.
