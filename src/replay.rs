@@ -138,7 +138,7 @@ pub fn load_trace_with(
         .unwrap_or("")
         .to_ascii_lowercase();
     match ext.as_str() {
-        "log" => crate::signals::can_map::load_log_trace(path, vehicle, can),
+        "log" => load_log_trace(path, vehicle, can),
         "csv" | "txt" | "" => Ok(read_csv(path, map, vehicle.fuel.density_kg_per_l)?),
         other => anyhow::bail!(
             "{}: unknown file type `.{other}`; replay reads CSV files (.csv) and candump logs (.log)",
@@ -190,4 +190,25 @@ pub fn replay_trace(
     };
     s.finish();
     s
+}
+
+/// A candump log as a trace for replay, diagnose and calibrate: through `map`, or the
+/// built-in `config/fueltwin.toml` when `None`; volumes become mass with `vehicle`'s fuel.
+fn load_log_trace(
+    path: &Path,
+    vehicle: &crate::model::Vehicle,
+    map: Option<&std::sync::Arc<crate::signals::can_map::CanMap>>,
+) -> anyhow::Result<Trace> {
+    let map = match map {
+        Some(m) if m.fuel == vehicle.fuel => std::sync::Arc::clone(m),
+        Some(m) => {
+            let mut m = (**m).clone();
+            m.fuel = vehicle.fuel.clone();
+            std::sync::Arc::new(m)
+        }
+        None => crate::daemon::config::Config::builtin(Some(vehicle))?.map,
+    };
+    let (trace, _stats) = crate::signals::can_map::read_candump_trace(path, &map)
+        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+    Ok(trace)
 }

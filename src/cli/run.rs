@@ -50,18 +50,6 @@ pub fn refuse_root(allowed: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The configuration file `run` uses.
-pub fn config_path(given: Option<&std::path::Path>) -> PathBuf {
-    if let Some(p) = given {
-        return p.to_path_buf();
-    }
-    let local = PathBuf::from("config/fueltwin.toml");
-    if local.exists() {
-        return local;
-    }
-    PathBuf::from("/etc/fueltwin/fueltwin.toml")
-}
-
 /// Sets up `tracing` once (later calls do nothing).
 pub fn init_logging() {
     use tracing_subscriber::EnvFilter;
@@ -82,7 +70,7 @@ pub fn init_logging() {
 
 /// Runs `run`.
 pub fn run(a: &RunArgs) -> anyhow::Result<()> {
-    let path = config_path(a.config.as_deref());
+    let path = crate::daemon::config::file_path(a.config.as_deref());
     let cfg = Config::load(&path)?;
     if a.check {
         print!("{}", crate::cli::check_config::report(&cfg));

@@ -470,6 +470,19 @@ impl Config {
     }
 }
 
+/// The configuration file `run` and `check-config` use: the one given, else
+/// `config/fueltwin.toml` where it exists, else `/etc/fueltwin/fueltwin.toml`.
+pub fn file_path(given: Option<&Path>) -> PathBuf {
+    if let Some(p) = given {
+        return p.to_path_buf();
+    }
+    let local = PathBuf::from("config/fueltwin.toml");
+    if local.exists() {
+        return local;
+    }
+    PathBuf::from("/etc/fueltwin/fueltwin.toml")
+}
+
 /// The vehicle a configuration names: a path (relative to the config's folder first) or a name
 /// that [`crate::cli::resolve::vehicle`] finds.
 fn load_vehicle(spec: Option<&str>, base: Option<&Path>) -> anyhow::Result<Vehicle> {

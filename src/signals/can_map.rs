@@ -1729,27 +1729,6 @@ pub fn read_candump_trace(path: &Path, map: &Arc<CanMap>) -> std::io::Result<(Tr
     ))
 }
 
-/// A candump log as a trace for replay, diagnose and calibrate: through `map`, or the
-/// built-in `config/fueltwin.toml` when `None`; volumes become mass with `vehicle`'s fuel.
-pub fn load_log_trace(
-    path: &Path,
-    vehicle: &crate::model::Vehicle,
-    map: Option<&Arc<CanMap>>,
-) -> anyhow::Result<Trace> {
-    let map = match map {
-        Some(m) if m.fuel == vehicle.fuel => Arc::clone(m),
-        Some(m) => {
-            let mut m = (**m).clone();
-            m.fuel = vehicle.fuel.clone();
-            Arc::new(m)
-        }
-        None => crate::daemon::config::Config::builtin(Some(vehicle))?.map,
-    };
-    let (trace, _stats) = read_candump_trace(path, &map)
-        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-    Ok(trace)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
