@@ -10,6 +10,7 @@ pub mod cli;
 pub mod daemon;
 pub mod diagnose;
 pub mod estimator;
+pub mod limits;
 pub mod model;
 pub mod persist;
 pub mod replay;

@@ -105,12 +105,23 @@ pub fn save(path: &Path, state: &SavedState) -> std::io::Result<()> {
 /// Reads a saved state; `Ok(None)` when there is none yet.
 pub fn load(path: &Path) -> Result<Option<SavedState>, PersistError> {
     let p = path.display().to_string();
-    let text = match std::fs::read_to_string(path) {
+    let text = match crate::limits::read_to_string_capped(
+        path,
+        crate::limits::MAX_TOML_BYTES,
+        "thermal state file",
+    ) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(source) => return Err(PersistError::Io { path: p, source }),
     };
-    let s: SavedState = toml::from_str(&text).map_err(|e| PersistError::Damaged {
+    parse(&text, &p).map(Some)
+}
+
+/// Parses and checks the text of a saved state; `origin` names the file in errors. Split from
+/// [`load`] so that the check can be tested (and fuzzed) without a file.
+pub fn parse(text: &str, origin: &str) -> Result<SavedState, PersistError> {
+    let p = origin.to_string();
+    let s: SavedState = toml::from_str(text).map_err(|e| PersistError::Damaged {
         path: p.clone(),
         message: e.to_string().trim_end().to_string(),
     })?;
@@ -134,7 +145,7 @@ pub fn load(path: &Path) -> Result<Option<SavedState>, PersistError> {
             message: "a temperature is outside its physical range".into(),
         });
     }
-    Ok(Some(s))
+    Ok(s)
 }
 
 #[cfg(test)]

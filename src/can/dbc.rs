@@ -398,16 +398,25 @@ impl Dbc {
     /// Loads and checks a DBC file (UTF-8 or Windows-1252).
     pub fn from_file(path: &Path) -> Result<Self, DbcLoadError> {
         let name = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|source| DbcLoadError::Read {
-            path: name.clone(),
-            source,
-        })?;
-        let text = match std::str::from_utf8(&bytes) {
+        let bytes = crate::limits::read_capped(path, crate::limits::MAX_DBC_BYTES, "DBC file")
+            .map_err(|source| DbcLoadError::Read {
+                path: name.clone(),
+                source,
+            })?;
+        Self::from_bytes(&bytes, &name)
+    }
+
+    /// Builds the decoder from the bytes of a DBC file (UTF-8 or Windows-1252), as
+    /// [`Dbc::from_file`] does after reading; `source` names it in errors. Public so that the
+    /// whole path from bytes can be tested without a file.
+    pub fn from_bytes(bytes: &[u8], source: &str) -> Result<Self, DbcLoadError> {
+        let text = match std::str::from_utf8(bytes) {
             Ok(t) => std::borrow::Cow::Borrowed(t),
-            Err(_) => can_dbc::decode_cp1252(&bytes)
-                .ok_or(DbcLoadError::Encoding { path: name.clone() })?,
+            Err(_) => can_dbc::decode_cp1252(bytes).ok_or(DbcLoadError::Encoding {
+                path: source.to_owned(),
+            })?,
         };
-        Self::from_text(&text, &name)
+        Self::from_text(&text, source)
     }
 
     /// Builds the decoder from DBC text; `source` names it in errors.

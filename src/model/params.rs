@@ -296,7 +296,12 @@ impl Vehicle {
     /// Reads and validates a vehicle file.
     pub fn load(path: &Path) -> Result<Vehicle, ParamError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ParamError::Io {
+        let text = crate::limits::read_to_string_capped(
+            path,
+            crate::limits::MAX_TOML_BYTES,
+            "vehicle file",
+        )
+        .map_err(|source| ParamError::Io {
             path: p.clone(),
             source,
         })?;

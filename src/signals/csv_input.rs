@@ -75,10 +75,12 @@ impl ColumnMap {
     /// Reads a column map and checks its target names and units.
     pub fn load(path: &Path) -> Result<ColumnMap, CsvError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| CsvError::Io {
-            path: p.clone(),
-            source,
-        })?;
+        let text =
+            crate::limits::read_to_string_capped(path, crate::limits::MAX_TOML_BYTES, "column map")
+                .map_err(|source| CsvError::Io {
+                    path: p.clone(),
+                    source,
+                })?;
         Self::from_toml(&text, &p)
     }
 

@@ -36,8 +36,12 @@ impl Cycle {
         }
         let path = Path::new(name);
         if path.exists() {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| format!("cannot read cycle {name}: {e}"))?;
+            let text = crate::limits::read_to_string_capped(
+                path,
+                crate::limits::MAX_CYCLE_BYTES,
+                "speed trace",
+            )
+            .map_err(|e| format!("cannot read cycle {name}: {e}"))?;
             return Cycle::parse(&text, name);
         }
         Err(format!(
