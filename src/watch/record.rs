@@ -93,17 +93,34 @@ pub struct Sample {
 
 /// Longest part of a bad line quoted back in a message.
 const QUOTE_CHARS: usize = 60;
+/// Longest part of the JSON parser's own message kept: serde_json quotes a mistyped string
+/// value whole, and a message must fit the status line whatever the line held.
+const REASON_CHARS: usize = 80;
+
+/// `text` cut to `max` characters, with `…` where it was cut.
+fn clip(text: &str, max: usize) -> String {
+    let mut out: String = text.chars().take(max).collect();
+    if text.chars().count() > max {
+        out.push('…');
+    }
+    out
+}
 
 impl Sample {
     /// Parses one JSON line of the stream. Errors are short messages for the status line, never
     /// panics: the caller counts the line and goes on.
     pub fn parse_line(line: &str) -> Result<Sample, String> {
         let s: Sample = serde_json::from_str(line).map_err(|e| {
-            let mut quote: String = line.chars().take(QUOTE_CHARS).collect();
-            if line.chars().count() > QUOTE_CHARS {
-                quote.push('…');
-            }
-            format!("{e} in `{quote}`")
+            // serde_json ends its message with the position; keep that whole and cut the
+            // reason before it.
+            let full = e.to_string();
+            let at = format!(" at line {} column {}", e.line(), e.column());
+            let reason = full.strip_suffix(&at).unwrap_or(&full);
+            format!(
+                "{}{at} in `{}`",
+                clip(reason, REASON_CHARS),
+                clip(line, QUOTE_CHARS)
+            )
         })?;
         if !s.time_s.is_finite() {
             return Err("time_s is not a finite number".into());
@@ -274,9 +291,15 @@ pub(crate) mod tests {
             null_time.to_string(),
             bad_gear.to_string(),
             "x".repeat(500),
+            // serde_json quotes a mistyped string whole (found by tests/fuzz.rs).
+            format!("{{\"time_s\": \"{}\"}}", "y".repeat(5000)),
         ] {
             let e = Sample::parse_line(&line).unwrap_err();
             assert!(e.chars().count() < 200, "message stays short: {e}");
+            assert!(
+                e.contains(" at line ") || e.starts_with("time_s"),
+                "message says where: {e}"
+            );
         }
     }
 }
