@@ -704,7 +704,26 @@ fn run_dbc(input: &[u8]) -> Result<Outcome, String> {
     };
     let mut rng = Rng::new(fnv(input));
     let mut payload = [0u8; 64];
+    // Every number written in the file, without leading zeros.
+    let numbers: HashSet<&[u8]> = input
+        .split(|b| !b.is_ascii_digit())
+        .filter(|w| !w.is_empty())
+        .map(|w| {
+            let nz = w.iter().position(|&d| d != b'0').unwrap_or(w.len() - 1);
+            &w[nz..]
+        })
+        .collect();
     for m in dbc.messages() {
+        // The identifier of every message is written in the file as it is decoded (decimal,
+        // bit 31 set for extended ones): no id is wrapped or masked on the way.
+        let raw = if m.extended { m.id | 1 << 31 } else { m.id };
+        let defined = numbers.contains(raw.to_string().as_bytes());
+        check(defined, || {
+            format!(
+                "message {} decodes id {raw}, which the file does not define",
+                m.name
+            )
+        })?;
         for fill in [0x00u8, 0xff, 0x55] {
             payload.fill(fill);
             for len in [0, m.size_bytes.min(64), 8, 64] {

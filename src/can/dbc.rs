@@ -422,6 +422,10 @@ impl Dbc {
     /// Builds the decoder from DBC text; `source` names it in errors.
     pub fn from_text(text: &str, source: &str) -> Result<Self, DbcLoadError> {
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        check_message_ids(text).map_err(|message| DbcLoadError::Parse {
+            path: source.to_owned(),
+            message,
+        })?;
         let parsed = can_dbc::Dbc::try_from(text).map_err(|e| DbcLoadError::Parse {
             path: source.to_owned(),
             message: e.to_string(),
@@ -520,6 +524,94 @@ impl Dbc {
             None => Err(DecodeError::UnknownId { id, extended }),
         }
     }
+}
+
+/// Keywords of the DBC grammar that a message identifier follows (`CM_ 123 "..."` is a
+/// message comment without `BO_`).
+const ID_KEYWORDS: [&str; 8] = [
+    "BO_",
+    "SG_",
+    "CM_",
+    "VAL_",
+    "SG_MUL_VAL_",
+    "SIG_VALTYPE_",
+    "SIG_GROUP_",
+    "BO_TX_BU_",
+];
+
+/// Refuses message identifiers that `can-dbc` would silently change: it keeps the low 16 bits
+/// of a standard id (`BO_ 65827` becomes 0x123) and drops bits 29 and 30 of an extended one
+/// (`BO_ 4294967295` becomes 0x1FFFFFFF), so a typo would decode some other message's frames.
+///
+/// Scans words as the grammar sees them (quoted strings skipped, blanks and line breaks
+/// anywhere, `BO_0496` allowed) and checks every number that follows a keyword of
+/// [`ID_KEYWORDS`]; the error gives the line.
+fn check_message_ids(text: &str) -> Result<(), String> {
+    let b = text.as_bytes();
+    let mut i = 0;
+    let mut line = 1usize;
+    let mut after_keyword = false;
+    while i < b.len() {
+        let c = b[i];
+        if c == b'"' {
+            // A string runs to the next quote not escaped by a backslash.
+            i += 1;
+            while i < b.len() && b[i] != b'"' {
+                if b[i] == b'\\' && b.get(i + 1) == Some(&b'"') {
+                    i += 1;
+                }
+                line += usize::from(b[i] == b'\n');
+                i += 1;
+            }
+            i += 1;
+            after_keyword = false;
+        } else if c.is_ascii_alphanumeric() || c == b'_' {
+            let start = i;
+            while i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == b'_') {
+                i += 1;
+            }
+            let word = &text[start..i];
+            let digits = |w: &str| !w.is_empty() && w.bytes().all(|d| d.is_ascii_digit());
+            let id = if after_keyword && digits(word) {
+                Some(word)
+            } else {
+                ID_KEYWORDS
+                    .iter()
+                    .find_map(|k| word.strip_prefix(k))
+                    .filter(|w| digits(w))
+            };
+            if let Some(id) = id {
+                check_message_id(id, line)?;
+            }
+            after_keyword = ID_KEYWORDS.contains(&word);
+        } else {
+            line += usize::from(c == b'\n');
+            if !c.is_ascii_whitespace() {
+                after_keyword = false;
+            }
+            i += 1;
+        }
+    }
+    Ok(())
+}
+
+/// One identifier of [`check_message_ids`], as written (decimal digits).
+fn check_message_id(digits: &str, line: usize) -> Result<(), String> {
+    // Past u32, which can-dbc reports itself.
+    let Ok(v) = digits.parse::<u32>() else {
+        return Ok(());
+    };
+    let wrapped = if v & 1 << 31 == 0 {
+        v > u32::from(u16::MAX)
+    } else {
+        v & 0x6000_0000 != 0
+    };
+    if wrapped {
+        return Err(format!(
+            "line {line}: message identifier {v} is out of range (a standard identifier is 0 to 2047, an extended one 2147483648 plus 0 to 536870911)"
+        ));
+    }
+    Ok(())
 }
 
 fn message_id_parts(id: MessageId) -> (u32, bool) {
@@ -898,6 +990,50 @@ fn build_message(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Identifiers that can-dbc would wrap or mask are refused with their line (found by
+    /// tests/fuzz.rs: `BO_ 4294967295` decoded as extended 0x1FFFFFFF).
+    #[test]
+    fn out_of_range_message_ids_are_refused_not_wrapped() {
+        for (line, bad) in [
+            ("BO_ 65827 Wrapped: 8 ECU", "65827"),
+            ("BO_ 4294967295 Masked: 8 ECU", "4294967295"),
+            ("BO_ 2684354560 Masked: 8 ECU", "2684354560"),
+        ] {
+            let text = format!("VERSION \"\"\n\nNS_ :\n\nBS_:\n\nBU_: ECU\n\n{line}\n");
+            let e = Dbc::from_text(&text, "ids.dbc").unwrap_err().to_string();
+            assert!(
+                e.starts_with("ids.dbc: DBC syntax error: line 9: message identifier ")
+                    && e.contains(bad),
+                "{e}"
+            );
+        }
+        let e = Dbc::from_text(
+            "VERSION \"\"\n\nNS_ :\n\nBS_:\n\nBU_: ECU\n\nBO_065827 NoBlank: 8 ECU\n",
+            "ids.dbc",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("line 9: message identifier 65827"), "{e}");
+        // Several statements on one line, and an id inside a comment that is no id.
+        let e = Dbc::from_text(
+            "VERSION \"\"\n\nNS_ :\n\nBS_:\n\nBU_: ECU\n\nCM_ \"BO_ 99999\";\nVAL_TABLE_ T ; BO_ 99999 Same: 8 ECU\n",
+            "ids.dbc",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("line 10: message identifier 99999"), "{e}");
+        let text = "VERSION \"\"\n\nNS_ :\n\nBS_:\n\nBU_: ECU\n\nBO_ 2047 Top: 8 ECU\nBO_ 2684354559 Ext: 8 ECU\nCM_ BO_ 131072 \"wrapped\";\n";
+        let e = Dbc::from_text(text, "ids.dbc").unwrap_err().to_string();
+        assert!(e.contains("line 11: message identifier 131072"), "{e}");
+        let ok = text.replace("131072", "2047");
+        let d = Dbc::from_text(&ok, "ids.dbc").unwrap();
+        assert_eq!(
+            d.message(0x7FF, false).unwrap().comment.as_deref(),
+            Some("wrapped")
+        );
+        assert!(d.message(0x1FFF_FFFF, true).is_some());
+    }
 
     const TEST_DBC: &str = r#"VERSION ""
 
