@@ -47,6 +47,8 @@ const MAX_INPUT: usize = 64 * 1024;
 const MAX_POOL: usize = 1000;
 /// One input taking longer than this is reported as a hang.
 const SLOW_INPUT: Duration = Duration::from_secs(10);
+/// A mutated input slower than this is kept for a look (not a failure).
+const SLOW_TO_KEEP: Duration = Duration::from_millis(200);
 /// Default seed: fixed so that two runs of the same build try the same inputs first.
 const DEFAULT_SEED: u64 = 0x0f0e_1741_2024_5eed;
 /// Default seconds per target.
@@ -460,6 +462,7 @@ fn fuzz(t: &Target) {
     let budget = budget();
     let start = Instant::now();
     let mut execs = 0u64;
+    let mut slowest_input: Vec<u8> = Vec::new();
     while start.elapsed() < budget {
         // A third from the seeds, a third from accepted inputs, a third from anywhere.
         let base = match rng.below(3) {
@@ -468,8 +471,12 @@ fn fuzz(t: &Target) {
             _ => rng.below(pool.len()),
         };
         let input = mutate(&mut rng, &pool[base], &pool, t.tokens, t.max_input);
+        let before = slowest;
         let outcome = execute(t, &input, seed, &mut slowest);
         execs += 1;
+        if slowest > before {
+            slowest_input = input.clone();
+        }
         if let Some((ok, sig)) = outcome {
             accepted += u64::from(ok);
             if seen.insert(sig) {
@@ -489,6 +496,18 @@ fn fuzz(t: &Target) {
         }
     }
     let secs = start.elapsed().as_secs_f64();
+    // Keep a slow input to look at (it may be the machine being busy, or a slow path).
+    if slowest > SLOW_TO_KEEP && !slowest_input.is_empty() {
+        let path = crash_dir().join(format!("{}-slowest", t.name));
+        let _ = std::fs::create_dir_all(crash_dir());
+        let _ = std::fs::write(&path, &slowest_input);
+        eprintln!(
+            "fuzz {}: slowest input ({:.0} ms) kept in {}",
+            t.name,
+            slowest.as_secs_f64() * 1e3,
+            path.display()
+        );
+    }
     eprintln!(
         "fuzz {:<16} {execs:>8} execs in {secs:.1} s = {:>7.0}/s, {:>4.1} % accepted; {} seeds, {} distinct outcomes, slowest input {:.1} ms; seed 0x{seed:x}",
         t.name,

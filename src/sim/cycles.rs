@@ -76,6 +76,8 @@ impl Cycle {
             time_s: vec![],
             speed_mps: vec![],
         };
+        // The line number of each sample, for messages.
+        let mut lines_used: Vec<usize> = Vec::new();
         for (i, line) in lines {
             if line.trim().is_empty() {
                 continue;
@@ -106,12 +108,22 @@ impl Cycle {
             }
             c.time_s.push(t);
             c.speed_mps.push(v * scale);
+            lines_used.push(i + 1);
         }
         if c.time_s.len() < 2 {
             return Err(format!("cycle {name}: needs at least two samples"));
         }
         let t0 = c.time_s[0];
         c.time_s.iter_mut().for_each(|t| *t -= t0);
+        // Two far-off times a hair apart can round to one after the shift (found by
+        // tests/fuzz.rs: -1.9e19 then 11 and 12); the times must still increase.
+        if let Some(i) = c.time_s.windows(2).position(|w| w[1] <= w[0]) {
+            return Err(format!(
+                "cycle {name}, line {}: time {} s after the first sample cannot be told apart from the one before; start the times near 0",
+                lines_used[i + 1],
+                c.time_s[i + 1]
+            ));
+        }
         Ok(c)
     }
 
@@ -164,6 +176,19 @@ impl Cycle {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Times that only differ before the shift to 0 are refused with their line (found by
+    /// tests/fuzz.rs).
+    #[test]
+    fn times_that_merge_after_the_shift_are_refused() {
+        let e = Cycle::parse(
+            "time_s,speed_mph\n-19223372036854775808,0\n11,2.5\n12,5\n",
+            "x",
+        )
+        .unwrap_err();
+        assert!(e.starts_with("cycle x, line 4: time "), "{e}");
+        assert!(Cycle::parse("time_s,speed_mph\n-5,0\n11,2.5\n12,5\n", "x").is_ok());
+    }
 
     #[test]
     fn builtins_have_their_published_lengths() {
