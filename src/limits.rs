@@ -66,9 +66,9 @@ pub fn read_to_string_capped(path: &Path, max: u64, what: &str) -> std::io::Resu
 
 /// A byte count as the limits above are written: whole MiB or KiB where exact.
 fn human_bytes(n: u64) -> String {
-    if n >= 1 << 20 && n % (1 << 20) == 0 {
+    if n >= 1 << 20 && n.is_multiple_of(1 << 20) {
         format!("{} MiB", n >> 20)
-    } else if n >= 1 << 10 && n % (1 << 10) == 0 {
+    } else if n >= 1 << 10 && n.is_multiple_of(1 << 10) {
         format!("{} KiB", n >> 10)
     } else {
         format!("{n} bytes")

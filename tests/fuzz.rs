@@ -684,7 +684,7 @@ fn run_candump_trace(input: &[u8]) -> Result<Outcome, String> {
                 .warnings
                 .iter()
                 .map(|w| shape(w))
-                .chain([stats.bad_lines.min(3) as u64]),
+                .chain([stats.bad_lines.min(3)]),
         ),
     ))
 }
