@@ -19,6 +19,26 @@ pub const MAX_TOML_BYTES: u64 = 1 << 20;
 /// Largest speed-trace CSV read whole (32 MiB): a 1 Hz trace of a day is about 2 MiB.
 pub const MAX_CYCLE_BYTES: u64 = 32 << 20;
 
+/// Longest time span of a recorded trace or a drive cycle (s): 31 days. The estimator steps
+/// every 100 ms through the whole span, so a file whose times are in the wrong unit (µs read as
+/// s) or carry one absurd value would otherwise run for years; a month of logging is about
+/// 27 million steps, seconds of work.
+pub const MAX_SPAN_S: f64 = 31.0 * 86_400.0;
+
+/// `Err` with a message naming `what` when times from `first_s` to `last_s` span more than
+/// [`MAX_SPAN_S`].
+pub fn check_span(what: &str, first_s: f64, last_s: f64) -> Result<(), String> {
+    let span = last_s - first_s;
+    if span.is_finite() && span <= MAX_SPAN_S {
+        return Ok(());
+    }
+    Err(format!(
+        "{what}: the times run from {first_s} s to {last_s} s ({:.3e} s), longer than the {} days accepted; is the time column in seconds, and is there a stray value in it?",
+        span,
+        MAX_SPAN_S / 86_400.0
+    ))
+}
+
 /// Reads at most `max` bytes of `path`; a longer file is an error of kind
 /// [`std::io::ErrorKind::InvalidData`] that gives the limit and what to do, so that callers
 /// that already name the file in their message need add nothing.
@@ -107,5 +127,16 @@ mod tests {
     fn endless_device_is_bounded() {
         let e = read_capped(Path::new("/dev/zero"), 4096, "test file").unwrap_err();
         assert!(e.to_string().contains("4 KiB"), "{e}");
+    }
+
+    #[test]
+    fn spans() {
+        assert!(check_span("x", 0.0, 86_400.0).is_ok());
+        let e = check_span("trip.csv", 0.0, 1e12).unwrap_err();
+        assert!(
+            e.starts_with("trip.csv: the times run from 0 s to 1000000000000 s"),
+            "{e}"
+        );
+        assert!(check_span("x", 0.0, f64::INFINITY).is_err());
     }
 }

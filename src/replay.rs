@@ -137,14 +137,18 @@ pub fn load_trace_with(
         .and_then(|e| e.to_str())
         .unwrap_or("")
         .to_ascii_lowercase();
-    match ext.as_str() {
-        "log" => load_log_trace(path, vehicle, can),
-        "csv" | "txt" | "" => Ok(read_csv(path, map, vehicle.fuel.density_kg_per_l)?),
+    let trace = match ext.as_str() {
+        "log" => load_log_trace(path, vehicle, can)?,
+        "csv" | "txt" | "" => read_csv(path, map, vehicle.fuel.density_kg_per_l)?,
         other => anyhow::bail!(
             "{}: unknown file type `.{other}`; replay reads CSV files (.csv) and candump logs (.log)",
             path.display()
         ),
+    };
+    if let Some((a, b)) = trace.span() {
+        crate::limits::check_span(&path.display().to_string(), a, b).map_err(anyhow::Error::msg)?;
     }
+    Ok(trace)
 }
 
 /// Replays one trace with a fresh estimator; `sink` sees every record.

@@ -244,3 +244,22 @@ fn demo_runs_and_shows_the_gap_shrink() {
         "{text}"
     );
 }
+
+/// A file whose times are in the wrong unit or carry one absurd value is refused with the file
+/// named, rather than stepped through for years (found by tests/fuzz.rs).
+#[test]
+fn an_absurd_time_span_is_refused() {
+    let dir = std::env::temp_dir().join(format!("ft-span-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("span.csv");
+    std::fs::write(&p, "time_s,speed_kph\n0,10\n0.1,11\n1e12,12\n").unwrap();
+    let v = fueltwin::cli::resolve::vehicle(None).unwrap();
+    let e = fueltwin::replay::load_trace(&p, &fueltwin::signals::ColumnMap::canonical(), &v)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("span.csv") && e.contains("time column in seconds"),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -63,12 +63,15 @@ pub struct CalibrateArgs {
 
 /// The text of the start vehicle file, for editing in place.
 fn vehicle_text(spec: &str) -> Option<String> {
+    let read = |p: &Path| {
+        crate::limits::read_to_string_capped(p, crate::limits::MAX_TOML_BYTES, "vehicle file").ok()
+    };
     let path = Path::new(spec);
     if path.extension().is_some() || path.components().count() > 1 {
-        return std::fs::read_to_string(path).ok();
+        return read(path);
     }
     let local = PathBuf::from(format!("config/vehicles/{spec}.toml"));
-    if let Ok(t) = std::fs::read_to_string(&local) {
+    if let Some(t) = read(&local) {
         return Some(t);
     }
     match spec {

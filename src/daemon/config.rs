@@ -223,8 +223,12 @@ impl Config {
     /// Reads and checks a configuration file.
     pub fn load(path: &Path) -> Result<Config, MapError> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| err(&origin, "", format!("cannot read the configuration: {e}")))?;
+        let text = crate::limits::read_to_string_capped(
+            path,
+            crate::limits::MAX_TOML_BYTES,
+            "configuration file",
+        )
+        .map_err(|e| err(&origin, "", format!("cannot read the configuration: {e}")))?;
         Self::from_toml(&text, &origin, path.parent(), None)
     }
 

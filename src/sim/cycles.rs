@@ -114,6 +114,11 @@ impl Cycle {
             return Err(format!("cycle {name}: needs at least two samples"));
         }
         let t0 = c.time_s[0];
+        crate::limits::check_span(
+            &format!("cycle {name}"),
+            t0,
+            c.time_s.last().copied().unwrap_or(t0),
+        )?;
         c.time_s.iter_mut().for_each(|t| *t -= t0);
         // Two far-off times a hair apart can round to one after the shift (found by
         // tests/fuzz.rs: -1.9e19 then 11 and 12); the times must still increase.
