@@ -182,8 +182,8 @@ impl Cycle {
 mod tests {
     use super::*;
 
-    /// Times that only differ before the shift to 0 are refused with their line (found by
-    /// tests/fuzz.rs).
+    /// Far-off times that would merge after the shift to 0 (found by tests/fuzz.rs) are
+    /// refused; the span limit now catches them before the merge check does.
     #[test]
     fn times_that_merge_after_the_shift_are_refused() {
         let e = Cycle::parse(
@@ -191,7 +191,7 @@ mod tests {
             "x",
         )
         .unwrap_err();
-        assert!(e.starts_with("cycle x, line 4: time "), "{e}");
+        assert!(e.starts_with("cycle x: the times run from "), "{e}");
         assert!(Cycle::parse("time_s,speed_mph\n-5,0\n11,2.5\n12,5\n", "x").is_ok());
     }
 
