@@ -9,9 +9,10 @@ use crate::model::accessories::{ac_compressor_w, ac_engaged};
 use crate::model::ambient::{density_from_signals, STANDARD_DENSITY_KG_M3};
 use crate::model::driveline::{
     locked_up, shift, trans_cold_fraction, turbine_speed_rad_s, ShiftState, RAD_S_PER_RPM,
+    RPM_PER_RAD_S,
 };
 use crate::model::engine::{
-    cold_fraction, enrichment, idle_speed_rad_s, max_power_w, viscosity_factor,
+    cold_fraction, engine, enrichment, idle_speed_rad_s, max_power_w, viscosity_factor,
 };
 use crate::model::powertrain::{chain, ChainContext, ChainInputs, ChainOut};
 use crate::model::road_load::{drag_w, road_load, RoadConditions, RoadLoad, G_MPS2};
@@ -412,59 +413,93 @@ impl Estimator {
         let fuel_gps = gps(&out);
 
         // Attribution: the fuel each active effect adds, by leaving it out of the same step;
-        // and the fuel with the unmeasured wind band as tail and head wind. The variants are
-        // gathered first and evaluated in one tight loop, so their independent divisions overlap.
+        // and the fuel with the unmeasured wind band as tail and head wind.
+        //
+        // Grade, air density, wind and mass change only the road load, so their lanes are the
+        // same chain at another wheel power: those wheel powers are gathered first and run
+        // through one tight loop of the inlined chain, so their independent divisions overlap.
+        // A/C changes only the accessory load on the crankshaft, after the converter, so its
+        // lane re-runs only the engine. The thermal lanes change the driveline and engine and
+        // run the whole chain.
         let drag_at = |rho: f64, wind: f64| drag_w(&v.body, rho, mean_v, wind);
-        const LANES: usize = EFFECT_COUNT + 2;
-        let mut lanes = [(ctx, base); LANES];
-        let mut slot = [usize::MAX; LANES];
+        const WHEEL_LANES: usize = 6;
+        let mut wheel_lane_w = [0.0; WHEEL_LANES];
+        let mut wheel_slot = [usize::MAX; WHEEL_LANES];
         let mut n = 0;
+        let mut effect_fuel_gps = [0.0; EFFECT_COUNT];
         for e in Effect::ALL {
             if !fx.enabled(e) {
                 continue;
             }
-            let mut xi = base;
-            let mut ci = ctx;
-            match e {
-                Effect::Grade => xi.wheel_w = road.flat_total_w(&v.body, &cond),
-                Effect::AirDensity => {
-                    xi.wheel_w = road.total_with_drag_w(drag_at(STANDARD_DENSITY_KG_M3, wind))
+            let w = match e {
+                Effect::Grade => road.flat_total_w(&v.body, &cond),
+                Effect::AirDensity => road.total_with_drag_w(drag_at(STANDARD_DENSITY_KG_M3, wind)),
+                Effect::Wind => road.total_with_drag_w(drag_at(rho, 0.0)),
+                Effect::VehicleMass => road.total_at_mass_w(mass_nominal, &cond),
+                Effect::AirConditioning => {
+                    if ac_w != 0.0 {
+                        let brake_hot = out.converter.pump_power_w + v.accessories.alternator_w;
+                        let e = engine(
+                            &v.engine,
+                            brake_hot,
+                            out.engine_speed_rad_s,
+                            visc,
+                            base.fuel_per_indicated,
+                            ctx.pedal_closed,
+                        );
+                        effect_fuel_gps[Effect::AirConditioning.index()] =
+                            fuel_gps - e.fuel_w * gps_per_w;
+                    }
+                    continue;
                 }
-                Effect::Wind => xi.wheel_w = road.total_with_drag_w(drag_at(rho, 0.0)),
-                Effect::VehicleMass => xi.wheel_w = road.total_at_mass_w(mass_nominal, &cond),
-                Effect::AirConditioning => xi.accessories_w = v.accessories.alternator_w,
                 Effect::EngineThermal => {
-                    xi.visc_factor = hot_visc;
-                    xi.fuel_per_indicated = 1.0 / v.engine.indicated_efficiency;
-                    xi.idle_rad_s = idle_hot;
+                    let xi = ChainInputs {
+                        visc_factor: hot_visc,
+                        fuel_per_indicated: 1.0 / v.engine.indicated_efficiency,
+                        idle_rad_s: idle_hot,
+                        ..base
+                    };
+                    if xi != base {
+                        effect_fuel_gps[e.index()] = fuel_gps - gps(&chain(v, conv, &ctx, &xi));
+                    }
+                    continue;
                 }
                 Effect::TransmissionThermal => {
-                    xi.trans_oil_c = v.thermal.trans_hot_c;
+                    let xi = ChainInputs {
+                        trans_oil_c: v.thermal.trans_hot_c,
+                        ..base
+                    };
+                    let mut ci = ctx;
                     if !(observer && x.gear.is_some()) {
                         ci = ctx_for(self.shift_hot.gear, 0.0);
                     } else {
                         ci.locked = ci.gear > 0 && locked_up(v, ci.gear, mean_v, 0.0);
                     }
+                    if xi != base || ci != ctx {
+                        effect_fuel_gps[e.index()] = fuel_gps - gps(&chain(v, conv, &ci, &xi));
+                    }
+                    continue;
                 }
-            }
-            if xi != base || ci != ctx {
-                lanes[n] = (ci, xi);
-                slot[n] = e.index();
-                n += 1;
-            }
+            };
+            wheel_lane_w[n] = w;
+            wheel_slot[n] = e.index();
+            n += 1;
         }
         let band = fx.wind.band_kph / 3.6;
         for w in [-band, band] {
-            lanes[n].1.wheel_w = road.total_with_drag_w(drag_at(rho, wind + w));
+            wheel_lane_w[n] = road.total_with_drag_w(drag_at(rho, wind + w));
             n += 1;
         }
-        let mut lane_gps = [0.0; LANES];
+        let mut lane_gps = [0.0; WHEEL_LANES];
         for k in 0..n {
-            lane_gps[k] = chain(v, conv, &lanes[k].0, &lanes[k].1).engine.fuel_w * gps_per_w;
+            let xi = ChainInputs {
+                wheel_w: wheel_lane_w[k],
+                ..base
+            };
+            lane_gps[k] = gps(&chain(v, conv, &ctx, &xi));
         }
-        let mut effect_fuel_gps = [0.0; EFFECT_COUNT];
         for k in 0..n - 2 {
-            effect_fuel_gps[slot[k]] = fuel_gps - lane_gps[k];
+            effect_fuel_gps[wheel_slot[k]] = fuel_gps - lane_gps[k];
         }
         let wind_band_gps = (lane_gps[n - 2], lane_gps[n - 1]);
 
@@ -513,7 +548,7 @@ impl Estimator {
             measured_catalyst_c: x.catalyst_c,
             gear_modelled: gear_model,
             gear_measured: x.gear,
-            engine_rpm_modelled: out.converter.pump_speed_rad_s / RAD_S_PER_RPM,
+            engine_rpm_modelled: out.converter.pump_speed_rad_s * RPM_PER_RAD_S,
             engine_rpm_measured: x.engine_rpm,
             locked_up: ctx.locked,
             load_pct: (100.0 * out.brake_w / pmax).clamp(0.0, 100.0),

@@ -5,6 +5,9 @@ use crate::model::params::{GearboxEfficiency, ShiftSchedule, Vehicle};
 
 /// rad/s per rpm, 2π/60.
 pub const RAD_S_PER_RPM: f64 = std::f64::consts::PI / 30.0;
+/// rpm per rad/s, 30/π: multiplying by it instead of dividing by [`RAD_S_PER_RPM`] keeps
+/// divisions out of the 100 ms step.
+pub const RPM_PER_RAD_S: f64 = 30.0 / std::f64::consts::PI;
 
 /// Transmission input (turbine) speed in gear g (1-based), ω_t = v/r · i_fd · i_g (rad/s).
 pub fn turbine_speed_rad_s(vehicle: &Vehicle, speed_mps: f64, gear: u8) -> f64 {
@@ -106,7 +109,7 @@ pub fn shift(
         return next;
     }
     let (up, dn) = shift_thresholds_rpm(&vehicle.shift, load, cold);
-    let rpm = |g: u8| turbine_speed_rad_s(vehicle, speed_mps, g) / RAD_S_PER_RPM;
+    let rpm = |g: u8| turbine_speed_rad_s(vehicle, speed_mps, g) * RPM_PER_RAD_S;
     if rpm(next.gear) < dn && next.gear > 1 {
         let mut g = next.gear - 1;
         while g > 1 && rpm(g) < dn {

@@ -10,7 +10,17 @@
 //! wheels turn the engine and no fuel flows. Otherwise the engine fires at least against its
 //! own friction, P_ind = P_f + max(P_b, 0), and any surplus overrun power goes to the brakes.
 
+use crate::model::driveline::{RAD_S_PER_RPM, RPM_PER_RAD_S};
 use crate::model::params::Engine;
+
+/// Engine speed in 1000 rpm per rad/s, 30/(1000·π): the FMEP polynomial's speed unit, as a
+/// constant so that no step divides by π.
+pub const KRPM_PER_RAD_S: f64 = 30.0 / std::f64::consts::PI / 1000.0;
+
+/// 1/(4π) (1/rad): a four-stroke cylinder fires once per 4π rad of crank angle, so the
+/// friction power of a mean effective pressure is FMEP·V_d·ω/(4π); a constant so that no step
+/// divides by π.
+const INV_FOUR_PI_PER_RAD: f64 = 0.25 / std::f64::consts::PI;
 
 /// Friction-viscosity factor (ν(θ)/ν(θ_hot))^n by the Vogel law (-); θ clamped to ≥ −40 °C.
 pub fn viscosity_factor(e: &Engine, oil_c: f64) -> f64 {
@@ -24,12 +34,12 @@ pub fn viscosity_factor(e: &Engine, oil_c: f64) -> f64 {
 /// Friction (plus pumping) power at engine speed ω (rad/s) with viscosity factor φ (W).
 #[inline]
 pub fn friction_power_w(e: &Engine, speed_rad_s: f64, visc_factor: f64) -> f64 {
-    let n_krpm = speed_rad_s * 30.0 / std::f64::consts::PI / 1000.0;
+    let n_krpm = speed_rad_s * KRPM_PER_RAD_S;
     let fmep_bar = e.friction_scale
         * ((e.fmep_f0_bar + e.fmep_f1_bar * n_krpm + e.fmep_f2_bar * n_krpm * n_krpm)
             * visc_factor
             + e.pumping_bar);
-    fmep_bar * 1.0e5 * e.displacement_l * 1.0e-3 * speed_rad_s / (4.0 * std::f64::consts::PI)
+    fmep_bar * 1.0e5 * e.displacement_l * 1.0e-3 * speed_rad_s * INV_FOUR_PI_PER_RAD
 }
 
 /// Enrichment multiplier 1 + e_cat·x_cat + e_cold·x_cold (-), with
@@ -47,7 +57,7 @@ pub fn cold_fraction(e: &Engine, coolant_c: f64) -> f64 {
 
 /// Idle speed with fast idle on a cold engine, ω_idle = (n_idle + n_fast·x_cold)·2π/60 (rad/s).
 pub fn idle_speed_rad_s(e: &Engine, cold: f64) -> f64 {
-    (e.idle_rpm + e.fast_idle_rpm * cold) * std::f64::consts::PI / 30.0
+    (e.idle_rpm + e.fast_idle_rpm * cold) * RAD_S_PER_RPM
 }
 
 /// Engine power flows of one step (W).
@@ -75,9 +85,8 @@ pub fn engine(
     pedal_closed: bool,
 ) -> EngineOut {
     let friction_w = friction_power_w(e, speed_rad_s, visc_factor);
-    let cut = pedal_closed
-        && brake_power_w < 0.0
-        && speed_rad_s * 30.0 / std::f64::consts::PI >= e.fuel_cutoff_rpm;
+    let cut =
+        pedal_closed && brake_power_w < 0.0 && speed_rad_s * RPM_PER_RAD_S >= e.fuel_cutoff_rpm;
     let indicated_w = if cut {
         (brake_power_w + friction_w).max(0.0)
     } else {
@@ -95,7 +104,7 @@ pub fn engine(
 /// peak torque, P_max(n) = min(T_max·ω, P_rated·(n/n_rated)·(2 − n/n_rated)·c), a smooth
 /// full-load curve good enough for the driver's limit and the load fraction.
 pub fn max_power_w(e: &Engine, speed_rad_s: f64) -> f64 {
-    let n = speed_rad_s * 30.0 / std::f64::consts::PI;
+    let n = speed_rad_s * RPM_PER_RAD_S;
     let x = (n / e.max_power_rpm).clamp(0.0, 1.2);
     let curve = e.max_power_kw * 1000.0 * x * (2.0 - x);
     curve.min(e.max_torque_nm * speed_rad_s).max(0.0)

@@ -68,8 +68,10 @@ impl ChainOut {
     }
 }
 
-/// Evaluates the chain for one step.
-#[inline]
+/// Evaluates the chain for one step. Always inlined: the estimator evaluates it up to ten
+/// times a step with most inputs shared, and inlined copies let the compiler hoist the shared
+/// work and overlap the independent divisions of the lanes.
+#[inline(always)]
 pub fn chain(v: &Vehicle, conv: &Converter, ctx: &ChainContext, x: &ChainInputs) -> ChainOut {
     let (eff, loss, out) = if ctx.gear == 0 {
         // Neutral: the engine idles against its accessories; the brakes take the wheels.

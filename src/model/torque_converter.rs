@@ -69,6 +69,22 @@ impl Converter {
         }
     }
 
+    /// Pump torque T_p = T_t/TR(ω_t/ω_p) (N·m) for turbine torque T_t at speeds ω_t, ω_p
+    /// (rad/s), given which bound set ω_p, so that the common cases need no division:
+    /// - capacity bound, ω_p = ω_cap: ω_p² = K²·T_t/TR by construction, so T_p = ω_p²/K²;
+    /// - coupling bound, ω_p = ω_t/SR_c: SR = SR_c, TR = 1, so T_p = T_t;
+    /// - idle bound: TR = TR_s − (TR_s − 1)·SR/SR_c with SR = ω_t/ω_p as written.
+    #[inline]
+    fn pump_torque_nm(&self, tt: f64, wt: f64, wp: f64, w_capacity: f64, w_coupling: f64) -> f64 {
+        if wp == w_capacity {
+            wp * wp * self.inv_k2
+        } else if wp == w_coupling {
+            tt
+        } else {
+            tt / self.torque_ratio(wt / wp)
+        }
+    }
+
     /// The converter on one step, from the turbine speed ω_t (rad/s), its inverse (1/ω_t, zero
     /// at standstill) and the turbine power P_t (W).
     #[inline]
@@ -98,7 +114,7 @@ impl Converter {
             let w_capacity = (bw + (bw * bw + 4.0 * self.a * self.k2 * tt).sqrt()) * self.inv_2a;
             let w_coupling = wt * self.inv_coupling;
             let wp = w_capacity.max(w_coupling).max(idle_rad_s);
-            let tp = tt / self.torque_ratio(wt / wp);
+            let tp = self.pump_torque_nm(tt, wt, wp, w_capacity, w_coupling);
             let pump = tp * wp;
             return ConverterOut {
                 pump_speed_rad_s: wp,
