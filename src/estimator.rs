@@ -15,8 +15,10 @@ use crate::model::engine::{
     cold_fraction, engine, enrichment, idle_speed_rad_s, max_power_w, viscosity_factor,
 };
 use crate::model::powertrain::{chain, ChainContext, ChainInputs, ChainOut};
-use crate::model::road_load::{drag_w, road_load, RoadConditions, RoadLoad, G_MPS2};
-use crate::model::thermal::{self, HeatRejected, HeatSources, ThermalState};
+use crate::model::road_load::{
+    drag_area_m2, drag_power_w, road_load_with, RoadConditions, RoadLoad, G_MPS2,
+};
+use crate::model::thermal::{self, HeatRejected, HeatSources, ThermalReciprocals, ThermalState};
 use crate::model::torque_converter::Converter;
 use crate::model::{Effect, Vehicle, EFFECT_COUNT};
 
@@ -159,11 +161,57 @@ pub struct Estimate {
     pub power: PowerFlows,
 }
 
+/// Constants derived once from the vehicle in [`Estimator::new`], so that the 100 ms step
+/// divides by no parameter (each is the reciprocal or product its name says).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Derived {
+    /// Drag per unit air density, ½·Cd·A or C/ρ_ref (m²).
+    drag_area_m2: f64,
+    /// 1/P_rated (1/W), for the load fraction of the shift schedule.
+    inv_max_power_w: f64,
+    /// 1/η_i (-), fuel power per indicated power of a hot engine.
+    inv_indicated_efficiency: f64,
+    /// 1000/LHV (g/J), fuel mass rate per fuel power.
+    gps_per_w: f64,
+    /// Fuel density over metres per mile, ρ_f·(g/gal)/(m/mi) (g·mi/(gal·m)), so that
+    /// mpg = distance·this/fuel.
+    g_per_gal_per_m_per_mi: f64,
+    /// Reciprocals of the thermal network's constants.
+    thermal: ThermalReciprocals,
+}
+
+impl Derived {
+    /// The constants of a vehicle.
+    fn new(v: &Vehicle) -> Self {
+        let density_g_per_gal = v.fuel.density_kg_per_l * 1000.0 * LITRES_PER_GALLON;
+        Derived {
+            drag_area_m2: drag_area_m2(&v.body),
+            inv_max_power_w: 1.0 / (v.engine.max_power_kw * 1000.0),
+            inv_indicated_efficiency: 1.0 / v.engine.indicated_efficiency,
+            gps_per_w: 1000.0 / v.fuel.lhv_j_per_kg,
+            g_per_gal_per_m_per_mi: density_g_per_gal / METRES_PER_MILE,
+            thermal: ThermalReciprocals::new(&v.thermal),
+        }
+    }
+}
+
+/// The air-density signals of the last step and the density they gave: density needs a
+/// division (and, from elevation, a power), and the signals often hold still for many steps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct DensityMemo {
+    ambient_c: f64,
+    baro_pa: Option<f64>,
+    elevation_m: Option<f64>,
+    density_kg_m3: f64,
+}
+
 /// The estimator: parameters plus the state carried between steps.
 #[derive(Debug, Clone)]
 pub struct Estimator {
     vehicle: Vehicle,
     converter: Converter,
+    derived: Derived,
+    density_memo: Option<DensityMemo>,
     config: EstimatorConfig,
     started: bool,
     prev_speed_mps: f64,
@@ -186,6 +234,8 @@ impl Estimator {
         Estimator {
             vehicle: vehicle.clone(),
             converter: Converter::new(&vehicle.torque_converter),
+            derived: Derived::new(vehicle),
+            density_memo: None,
             config,
             started: false,
             prev_speed_mps: 0.0,
@@ -255,6 +305,7 @@ impl Estimator {
         }
         let v = &self.vehicle;
         let conv = &self.converter;
+        let d = &self.derived;
         let fx = &v.effects;
         let dt = if dt.is_finite() && dt > 0.0 { dt } else { 0.1 };
         let v1 = if x.speed_mps.is_finite() {
@@ -316,14 +367,31 @@ impl Estimator {
         } else {
             0.0
         };
-        let rho_signal = density_from_signals(
-            ambient_c,
-            x.baro_pa.map(|p| p / 1000.0),
-            x.elevation_m,
-            fx.air_density.elevation_m,
-        );
         let rho = if fx.air_density.enabled {
-            rho_signal
+            match self.density_memo {
+                Some(m)
+                    if m.ambient_c == ambient_c
+                        && m.baro_pa == x.baro_pa
+                        && m.elevation_m == x.elevation_m =>
+                {
+                    m.density_kg_m3
+                }
+                _ => {
+                    let rho = density_from_signals(
+                        ambient_c,
+                        x.baro_pa.map(|p| p / 1000.0),
+                        x.elevation_m,
+                        fx.air_density.elevation_m,
+                    );
+                    self.density_memo = Some(DensityMemo {
+                        ambient_c,
+                        baro_pa: x.baro_pa,
+                        elevation_m: x.elevation_m,
+                        density_kg_m3: rho,
+                    });
+                    rho
+                }
+            }
         } else {
             STANDARD_DENSITY_KG_M3
         };
@@ -339,7 +407,7 @@ impl Estimator {
             headwind_mps: wind,
             g_mps2: G_MPS2,
         };
-        let road = road_load(&v.body, &cond, v0, v1, dt);
+        let road = road_load_with(&v.body, d.drag_area_m2, &cond, v0, v1, dt);
         let wheel_w = road.total_w();
 
         // Thermal effects.
@@ -374,9 +442,15 @@ impl Estimator {
         let acc_w = v.accessories.alternator_w + ac_w;
 
         // Shift schedule (modelled), and the hot-oil schedule for the transmission attribution.
-        let load = (wheel_w / (v.engine.max_power_kw * 1000.0)).clamp(0.0, 1.0);
+        let load = (wheel_w * d.inv_max_power_w).clamp(0.0, 1.0);
+        // With warm oil and the two schedules in step, the hot schedule is the modelled one.
+        let in_step = trans_cold == 0.0 && self.shift_hot == self.shift;
         self.shift = shift(v, self.shift, v1, load, trans_cold, dt);
-        self.shift_hot = shift(v, self.shift_hot, v1, load, 0.0, dt);
+        self.shift_hot = if in_step {
+            self.shift
+        } else {
+            shift(v, self.shift_hot, v1, load, 0.0, dt)
+        };
         let gear_model = self.shift.gear;
         let gear_used = match (observer, x.gear) {
             (true, Some(g)) if (g as usize) <= v.gears() => g,
@@ -403,12 +477,11 @@ impl Estimator {
             accessories_w: acc_w,
             trans_oil_c: trans_c,
             visc_factor: visc,
-            fuel_per_indicated: enrich / v.engine.indicated_efficiency,
+            fuel_per_indicated: enrich * d.inv_indicated_efficiency,
             idle_rad_s: idle,
         };
         let out = chain(v, conv, &ctx, &base);
-        let lhv = v.fuel.lhv_j_per_kg;
-        let gps_per_w = 1000.0 / lhv;
+        let gps_per_w = d.gps_per_w;
         let gps = |o: &ChainOut| o.engine.fuel_w * gps_per_w;
         let fuel_gps = gps(&out);
 
@@ -421,7 +494,7 @@ impl Estimator {
         // A/C changes only the accessory load on the crankshaft, after the converter, so its
         // lane re-runs only the engine. The thermal lanes change the driveline and engine and
         // run the whole chain.
-        let drag_at = |rho: f64, wind: f64| drag_w(&v.body, rho, mean_v, wind);
+        let drag_at = |rho: f64, wind: f64| drag_power_w(d.drag_area_m2, rho, mean_v, wind);
         const WHEEL_LANES: usize = 6;
         let mut wheel_lane_w = [0.0; WHEEL_LANES];
         let mut wheel_slot = [usize::MAX; WHEEL_LANES];
@@ -455,7 +528,7 @@ impl Estimator {
                 Effect::EngineThermal => {
                     let xi = ChainInputs {
                         visc_factor: hot_visc,
-                        fuel_per_indicated: 1.0 / v.engine.indicated_efficiency,
+                        fuel_per_indicated: d.inv_indicated_efficiency,
                         idle_rad_s: idle_hot,
                         ..base
                     };
@@ -510,7 +583,8 @@ impl Estimator {
             fuel_kg_s: fuel_gps / 1000.0,
             driveline_loss_w: out.gearbox_loss_w + out.converter.loss_w,
         };
-        let (next, rejected) = thermal::step(&v.thermal, &th, &heat, ambient_c, mean_v, dt);
+        let (next, rejected) =
+            thermal::step(&v.thermal, &d.thermal, &th, &heat, ambient_c, mean_v, dt);
         self.thermal = next;
 
         // Totals.
@@ -524,9 +598,9 @@ impl Estimator {
             self.fuel_predicted_matched_g += fuel_gps * dt;
             self.distance_matched_m += ds;
         }
-        let density_g_per_gal = v.fuel.density_kg_per_l * 1000.0 * LITRES_PER_GALLON;
+        // mpg = (distance/(m/mi))/(fuel/(g/gal)), one division.
         let mpg = |dist_m: f64, g: f64| {
-            (g > 0.0 && dist_m > 0.0).then(|| dist_m / METRES_PER_MILE / (g / density_g_per_gal))
+            (g > 0.0 && dist_m > 0.0).then(|| dist_m * d.g_per_gal_per_m_per_mi / g)
         };
         let pmax = max_power_w(&v.engine, out.engine_speed_rad_s).max(1.0);
         Estimate {

@@ -11,11 +11,23 @@ pub const RPM_PER_RAD_S: f64 = 30.0 / std::f64::consts::PI;
 
 /// Transmission input (turbine) speed in gear g (1-based), ω_t = v/r · i_fd · i_g (rad/s).
 pub fn turbine_speed_rad_s(vehicle: &Vehicle, speed_mps: f64, gear: u8) -> f64 {
+    in_gear(vehicle, final_drive_speed_rad_s(vehicle, speed_mps), gear)
+}
+
+/// Speed behind the final drive per unit gear ratio, v/r · i_fd (rad/s): the part of ω_t that
+/// does not depend on the gear, computed once when several gears are tried.
+#[inline]
+pub fn final_drive_speed_rad_s(vehicle: &Vehicle, speed_mps: f64) -> f64 {
+    speed_mps.max(0.0) / vehicle.body.wheel_radius_m * vehicle.driveline.final_drive_ratio
+}
+
+/// ω_t = (v/r · i_fd) · i_g from the speed behind the final drive (rad/s); gears outside the
+/// box are clamped to first and top.
+#[inline]
+fn in_gear(vehicle: &Vehicle, final_drive_rad_s: f64, gear: u8) -> f64 {
     let ratios = &vehicle.driveline.gear_ratios;
     let i = (gear.max(1) as usize).min(ratios.len()) - 1;
-    speed_mps.max(0.0) / vehicle.body.wheel_radius_m
-        * vehicle.driveline.final_drive_ratio
-        * ratios[i]
+    final_drive_rad_s * ratios[i]
 }
 
 /// Fraction of "cold" of the transmission oil, x = clamp((θ_hot − θ)/(θ_hot − θ_cold), 0, 1).
@@ -109,7 +121,8 @@ pub fn shift(
         return next;
     }
     let (up, dn) = shift_thresholds_rpm(&vehicle.shift, load, cold);
-    let rpm = |g: u8| turbine_speed_rad_s(vehicle, speed_mps, g) * RPM_PER_RAD_S;
+    let behind_final_drive = final_drive_speed_rad_s(vehicle, speed_mps);
+    let rpm = |g: u8| in_gear(vehicle, behind_final_drive, g) * RPM_PER_RAD_S;
     if rpm(next.gear) < dn && next.gear > 1 {
         let mut g = next.gear - 1;
         while g > 1 && rpm(g) < dn {

@@ -56,15 +56,38 @@ pub struct RoadConditions {
     pub g_mps2: f64,
 }
 
+/// Drag per unit air density, k = ½·Cd·A, or C/ρ_ref from coast-down (m²), so that
+/// P_d = k·ρ·(v̄ + v_w)·|v̄ + v_w|·v̄. It depends on the body only; the estimator computes it
+/// once per trip.
+pub fn drag_area_m2(body: &Body) -> f64 {
+    match &body.coastdown {
+        None => 0.5 * body.drag_coefficient * body.frontal_area_m2,
+        Some(cd) => cd.c_n_s2_per_m2 / cd.reference_density_kg_m3,
+    }
+}
+
+/// Aerodynamic drag power from the drag area k of [`drag_area_m2`] (m²), air density ρ
+/// (kg/m³), mean speed v̄ and head wind v_w (m/s): P_d = k·ρ·(v̄ + v_w)·|v̄ + v_w|·v̄ (W).
+#[inline]
+pub fn drag_power_w(
+    drag_area_m2: f64,
+    density_kg_m3: f64,
+    mean_speed_mps: f64,
+    headwind_mps: f64,
+) -> f64 {
+    let air = mean_speed_mps + headwind_mps;
+    drag_area_m2 * density_kg_m3 * air * air.abs() * mean_speed_mps
+}
+
 /// Aerodynamic drag power at mean speed v̄ with head wind v_w (W):
 /// ½·ρ·Cd·A·(v̄ + v_w)·|v̄ + v_w|·v̄, or C·(ρ/ρ_ref)·(v̄ + v_w)·|v̄ + v_w|·v̄ from coast-down.
 pub fn drag_w(body: &Body, density_kg_m3: f64, mean_speed_mps: f64, headwind_mps: f64) -> f64 {
-    let air = mean_speed_mps + headwind_mps;
-    let k = match &body.coastdown {
-        None => 0.5 * density_kg_m3 * body.drag_coefficient * body.frontal_area_m2,
-        Some(cd) => cd.c_n_s2_per_m2 * (density_kg_m3 / cd.reference_density_kg_m3),
-    };
-    k * air * air.abs() * mean_speed_mps
+    drag_power_w(
+        drag_area_m2(body),
+        density_kg_m3,
+        mean_speed_mps,
+        headwind_mps,
+    )
 }
 
 /// Rolling-resistance force per unit of cos θ at mean speed v̄ (N): m·g·Crr, or A + B·v̄ from
@@ -81,21 +104,37 @@ fn rolling_force_n(body: &Body, mass_kg: f64, g_mps2: f64, mean_speed_mps: f64) 
 
 /// Road load of one step from speeds v₀, v₁ (m/s) over dt (s).
 pub fn road_load(body: &Body, c: &RoadConditions, v0: f64, v1: f64, dt: f64) -> RoadLoad {
+    road_load_with(body, drag_area_m2(body), c, v0, v1, dt)
+}
+
+/// [`road_load`] with the drag area of [`drag_area_m2`] given (m²), for a caller that computes
+/// it once per trip.
+#[inline]
+pub fn road_load_with(
+    body: &Body,
+    drag_area_m2: f64,
+    c: &RoadConditions,
+    v0: f64,
+    v1: f64,
+    dt: f64,
+) -> RoadLoad {
     let v = 0.5 * (v0 + v1);
     // θ = atan(grade): cos θ = 1/√(1 + grade²), sin θ = grade·cos θ.
     let cos_t = 1.0 / (1.0 + c.grade * c.grade).sqrt();
     let sin_t = c.grade * cos_t;
-    let accel_w = c.mass_kg * (v1 * v1 - v0 * v0) / (2.0 * dt);
+    // Both kinetic terms are ½·(mass)·(v₁² − v₀²)/dt; the wheels' mass is I_w/r², since
+    // ½·I_w·((v₁/r)² − (v₀/r)²) = ½·(I_w/r²)·(v₁² − v₀²).
+    let dv2_per_2dt = (v1 * v1 - v0 * v0) * (0.5 / dt);
     let r = body.wheel_radius_m;
-    let wheel_inertia_w =
-        0.5 * body.wheel_inertia_kg_m2 * ((v1 / r).powi(2) - (v0 / r).powi(2)) / dt;
+    let accel_w = c.mass_kg * dv2_per_2dt;
+    let wheel_inertia_w = body.wheel_inertia_kg_m2 / (r * r) * dv2_per_2dt;
     RoadLoad {
         mean_speed_mps: v,
         accel_w,
         wheel_inertia_w,
         rolling_w: rolling_force_n(body, c.mass_kg, c.g_mps2, v) * cos_t * v,
         ascent_w: c.mass_kg * c.g_mps2 * sin_t * v,
-        drag_w: drag_w(body, c.density_kg_m3, v, c.headwind_mps),
+        drag_w: drag_power_w(drag_area_m2, c.density_kg_m3, v, c.headwind_mps),
     }
 }
 

@@ -102,15 +102,43 @@ impl HeatRejected {
     }
 }
 
-/// Thermostat opening, linear from θ_open (closed) to θ_full (open) (-).
-pub fn thermostat_opening(p: &Thermal, coolant_c: f64) -> f64 {
-    ((coolant_c - p.thermostat_open_c) / (p.thermostat_full_c - p.thermostat_open_c))
-        .clamp(0.0, 1.0)
+/// Reciprocals of the network's constants, derived once from its parameters so that the
+/// 100 ms step divides by no parameter (a division costs several multiplications).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ThermalReciprocals {
+    /// 1/C_e, 1/C_o, 1/C_c, 1/C_t (K/J).
+    pub inv_engine_c: f64,
+    pub inv_oil_c: f64,
+    pub inv_catalyst_c: f64,
+    pub inv_trans_c: f64,
+    /// 1/(θ_full − θ_open) (1/K), the thermostat's opening per kelvin.
+    pub inv_thermostat_span: f64,
 }
 
-/// Advances the nodes by dt (s); returns the new state and the heat rejected.
+impl ThermalReciprocals {
+    /// The reciprocals of a network's constants.
+    pub fn new(p: &Thermal) -> Self {
+        ThermalReciprocals {
+            inv_engine_c: 1.0 / p.engine_capacitance_j_per_k,
+            inv_oil_c: 1.0 / p.oil_capacitance_j_per_k,
+            inv_catalyst_c: 1.0 / p.catalyst_capacitance_j_per_k,
+            inv_trans_c: 1.0 / p.trans_capacitance_j_per_k,
+            inv_thermostat_span: 1.0 / (p.thermostat_full_c - p.thermostat_open_c),
+        }
+    }
+}
+
+/// Thermostat opening, linear from θ_open (closed) to θ_full (open),
+/// x_th = clamp((θ_e − θ_open)/(θ_full − θ_open), 0, 1) (-).
+pub fn thermostat_opening(p: &Thermal, r: &ThermalReciprocals, coolant_c: f64) -> f64 {
+    ((coolant_c - p.thermostat_open_c) * r.inv_thermostat_span).clamp(0.0, 1.0)
+}
+
+/// Advances the nodes by dt (s); returns the new state and the heat rejected. Each node moves
+/// by dθ = dt·(heat in − heat out)/C, written with the reciprocals `r` of the capacitances.
 pub fn step(
     p: &Thermal,
+    r: &ThermalReciprocals,
     s: &ThermalState,
     q: &HeatSources,
     ambient_c: f64,
@@ -125,15 +153,16 @@ pub fn step(
 
     let oil_to_block = p.oil_ua_coolant_w_per_k * (s.oil_c - s.coolant_c);
     let trans_to_block = p.trans_ua_coolant_w_per_k * (s.trans_oil_c - s.coolant_c);
-    let radiator = thermostat_opening(p, s.coolant_c)
+    let radiator = thermostat_opening(p, r, s.coolant_c)
         * (p.radiator_ua_w_per_k + p.radiator_ua_per_mps * v)
         * (s.coolant_c - ambient_c);
     let block_amb = p.engine_ua_ambient_w_per_k * (s.coolant_c - ambient_c);
 
     let flow_cp = q.fuel_kg_s.max(0.0) * (1.0 + p.air_fuel_ratio) * p.exhaust_cp_j_per_kg_k;
+    // ε·ṁ_x·c_p·(θ_gas − θ_c) with θ_gas = θ_amb + Q_x/(ṁ_x·c_p), multiplied out to
+    // ε·(Q_x + ṁ_x·c_p·(θ_amb − θ_c)) so the step does not divide by the flow.
     let to_cat = if flow_cp > 0.0 {
-        let gas_c = ambient_c + exhaust_heat / flow_cp;
-        p.catalyst_effectiveness * flow_cp * (gas_c - s.catalyst_c)
+        p.catalyst_effectiveness * (exhaust_heat + flow_cp * (ambient_c - s.catalyst_c))
     } else {
         0.0
     };
@@ -144,11 +173,11 @@ pub fn step(
     let next = ThermalState {
         coolant_c: s.coolant_c
             + dt * (to_block + oil_to_block + trans_to_block - radiator - block_amb)
-                / p.engine_capacitance_j_per_k,
-        oil_c: s.oil_c + dt * (to_oil - oil_to_block) / p.oil_capacitance_j_per_k,
-        catalyst_c: s.catalyst_c + dt * (to_cat - cat_amb) / p.catalyst_capacitance_j_per_k,
+                * r.inv_engine_c,
+        oil_c: s.oil_c + dt * (to_oil - oil_to_block) * r.inv_oil_c,
+        catalyst_c: s.catalyst_c + dt * (to_cat - cat_amb) * r.inv_catalyst_c,
         trans_oil_c: s.trans_oil_c
-            + dt * (q.driveline_loss_w - trans_to_block - trans_amb) / p.trans_capacitance_j_per_k,
+            + dt * (q.driveline_loss_w - trans_to_block - trans_amb) * r.inv_trans_c,
     };
     (
         next,
