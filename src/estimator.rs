@@ -13,6 +13,7 @@ use crate::model::driveline::{
 };
 use crate::model::engine::{
     cold_fraction, engine, enrichment, idle_speed_rad_s, max_power_w, viscosity_factor,
+    FrictionCurve,
 };
 use crate::model::powertrain::{chain, ChainContext, ChainInputs, ChainOut};
 use crate::model::road_load::{
@@ -178,6 +179,8 @@ struct Derived {
     g_per_gal_per_m_per_mi: f64,
     /// Reciprocals of the thermal network's constants.
     thermal: ThermalReciprocals,
+    /// Friction curve with hot oil (viscosity factor 1), for the engine-thermal lane.
+    hot_friction: FrictionCurve,
 }
 
 impl Derived {
@@ -191,6 +194,7 @@ impl Derived {
             gps_per_w: 1000.0 / v.fuel.lhv_j_per_kg,
             g_per_gal_per_m_per_mi: density_g_per_gal / METRES_PER_MILE,
             thermal: ThermalReciprocals::new(&v.thermal),
+            hot_friction: FrictionCurve::new(&v.engine, 1.0),
         }
     }
 }
@@ -212,6 +216,9 @@ pub struct Estimator {
     converter: Converter,
     derived: Derived,
     density_memo: Option<DensityMemo>,
+    /// The oil temperature of the last viscosity factor and the factor (°C, -): the Vogel law
+    /// needs an exponential, and a measured oil temperature holds still between its updates.
+    visc_memo: Option<(f64, f64)>,
     config: EstimatorConfig,
     started: bool,
     prev_speed_mps: f64,
@@ -236,6 +243,7 @@ impl Estimator {
             converter: Converter::new(&vehicle.torque_converter),
             derived: Derived::new(vehicle),
             density_memo: None,
+            visc_memo: None,
             config,
             started: false,
             prev_speed_mps: 0.0,
@@ -414,11 +422,15 @@ impl Estimator {
         let hot_visc = 1.0;
         let (visc, enrich, eng_cold) = if fx.engine_thermal.enabled {
             let c = cold_fraction(&v.engine, th.coolant_c);
-            (
-                viscosity_factor(&v.engine, th.oil_c),
-                enrichment(&v.engine, th.coolant_c, th.catalyst_c),
-                c,
-            )
+            let visc = match self.visc_memo {
+                Some((oil_c, f)) if oil_c == th.oil_c => f,
+                _ => {
+                    let f = viscosity_factor(&v.engine, th.oil_c);
+                    self.visc_memo = Some((th.oil_c, f));
+                    f
+                }
+            };
+            (visc, enrichment(&v.engine, th.coolant_c, th.catalyst_c), c)
         } else {
             (hot_visc, 1.0, 0.0)
         };
@@ -476,7 +488,11 @@ impl Estimator {
             wheel_w,
             accessories_w: acc_w,
             trans_oil_c: trans_c,
-            visc_factor: visc,
+            friction: if visc == hot_visc {
+                d.hot_friction
+            } else {
+                FrictionCurve::new(&v.engine, visc)
+            },
             fuel_per_indicated: enrich * d.inv_indicated_efficiency,
             idle_rad_s: idle,
         };
@@ -500,63 +516,68 @@ impl Estimator {
         let mut wheel_slot = [usize::MAX; WHEEL_LANES];
         let mut n = 0;
         let mut effect_fuel_gps = [0.0; EFFECT_COUNT];
-        for e in Effect::ALL {
-            if !fx.enabled(e) {
-                continue;
-            }
-            let w = match e {
-                Effect::Grade => road.flat_total_w(&v.body, &cond),
-                Effect::AirDensity => road.total_with_drag_w(drag_at(STANDARD_DENSITY_KG_M3, wind)),
-                Effect::Wind => road.total_with_drag_w(drag_at(rho, 0.0)),
-                Effect::VehicleMass => road.total_at_mass_w(mass_nominal, &cond),
-                Effect::AirConditioning => {
-                    if ac_w != 0.0 {
-                        let brake_hot = out.converter.pump_power_w + v.accessories.alternator_w;
-                        let e = engine(
-                            &v.engine,
-                            brake_hot,
-                            out.engine_speed_rad_s,
-                            visc,
-                            base.fuel_per_indicated,
-                            ctx.pedal_closed,
-                        );
-                        effect_fuel_gps[Effect::AirConditioning.index()] =
-                            fuel_gps - e.fuel_w * gps_per_w;
-                    }
-                    continue;
-                }
-                Effect::EngineThermal => {
-                    let xi = ChainInputs {
-                        visc_factor: hot_visc,
-                        fuel_per_indicated: d.inv_indicated_efficiency,
-                        idle_rad_s: idle_hot,
-                        ..base
-                    };
-                    if xi != base {
-                        effect_fuel_gps[e.index()] = fuel_gps - gps(&chain(v, conv, &ctx, &xi));
-                    }
-                    continue;
-                }
-                Effect::TransmissionThermal => {
-                    let xi = ChainInputs {
-                        trans_oil_c: v.thermal.trans_hot_c,
-                        ..base
-                    };
-                    let mut ci = ctx;
-                    if !(observer && x.gear.is_some()) {
-                        ci = ctx_for(self.shift_hot.gear, 0.0);
-                    } else {
-                        ci.locked = ci.gear > 0 && locked_up(v, ci.gear, mean_v, 0.0);
-                    }
-                    if xi != base || ci != ctx {
-                        effect_fuel_gps[e.index()] = fuel_gps - gps(&chain(v, conv, &ci, &xi));
-                    }
-                    continue;
-                }
-            };
+        // Each effect's switch is tested directly (not by looping over `Effect::ALL` and
+        // matching), so the step runs only the code of the effects that are on.
+        let mut wheel_lane = |e: Effect, w: f64| {
             wheel_lane_w[n] = w;
             wheel_slot[n] = e.index();
             n += 1;
+        };
+        if fx.grade.enabled {
+            wheel_lane(Effect::Grade, road.flat_total_w(&v.body, &cond));
+        }
+        if fx.air_density.enabled {
+            let w = road.total_with_drag_w(drag_at(STANDARD_DENSITY_KG_M3, wind));
+            wheel_lane(Effect::AirDensity, w);
+        }
+        if fx.wind.enabled {
+            wheel_lane(Effect::Wind, road.total_with_drag_w(drag_at(rho, 0.0)));
+        }
+        if fx.vehicle_mass.enabled {
+            wheel_lane(
+                Effect::VehicleMass,
+                road.total_at_mass_w(mass_nominal, &cond),
+            );
+        }
+        if fx.air_conditioning.enabled && ac_w != 0.0 {
+            let brake_hot = out.converter.pump_power_w + v.accessories.alternator_w;
+            let e = engine(
+                &v.engine,
+                brake_hot,
+                out.engine_speed_rad_s,
+                &base.friction,
+                base.fuel_per_indicated,
+                ctx.pedal_closed,
+            );
+            effect_fuel_gps[Effect::AirConditioning.index()] = fuel_gps - e.fuel_w * gps_per_w;
+        }
+        if fx.engine_thermal.enabled {
+            let xi = ChainInputs {
+                friction: d.hot_friction,
+                fuel_per_indicated: d.inv_indicated_efficiency,
+                idle_rad_s: idle_hot,
+                ..base
+            };
+            if xi != base {
+                effect_fuel_gps[Effect::EngineThermal.index()] =
+                    fuel_gps - gps(&chain(v, conv, &ctx, &xi));
+            }
+        }
+        if fx.transmission_thermal.enabled {
+            let xi = ChainInputs {
+                trans_oil_c: v.thermal.trans_hot_c,
+                ..base
+            };
+            let mut ci = ctx;
+            if !(observer && x.gear.is_some()) {
+                ci = ctx_for(self.shift_hot.gear, 0.0);
+            } else {
+                ci.locked = ci.gear > 0 && locked_up(v, ci.gear, mean_v, 0.0);
+            }
+            if xi != base || ci != ctx {
+                effect_fuel_gps[Effect::TransmissionThermal.index()] =
+                    fuel_gps - gps(&chain(v, conv, &ci, &xi));
+            }
         }
         let band = fx.wind.band_kph / 3.6;
         for w in [-band, band] {

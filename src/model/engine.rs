@@ -42,6 +42,39 @@ pub fn friction_power_w(e: &Engine, speed_rad_s: f64, visc_factor: f64) -> f64 {
     fmep_bar * 1.0e5 * e.displacement_l * 1.0e-3 * speed_rad_s * INV_FOUR_PI_PER_RAD
 }
 
+/// Friction (plus pumping) power of [`friction_power_w`] at one viscosity factor φ, multiplied
+/// out as a cubic in engine speed so that the lanes of a step evaluate it in five operations:
+/// P_f(ω) = ω·(a₀ + ω·(a₁ + ω·a₂)) (W), with K = 10⁵·V_d·10⁻³/(4π) (J/(rad·bar)),
+/// N = 30/(1000·π) (krpm per rad/s), a₀ = K·s·(f0·φ + p_pump), a₁ = K·s·f1·φ·N and
+/// a₂ = K·s·f2·φ·N².
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrictionCurve {
+    /// a₀ (W/(rad/s)).
+    a0: f64,
+    /// a₁ (W/(rad/s)²).
+    a1: f64,
+    /// a₂ (W/(rad/s)³).
+    a2: f64,
+}
+
+impl FrictionCurve {
+    /// The curve of engine `e` at viscosity factor φ (-).
+    pub fn new(e: &Engine, visc_factor: f64) -> Self {
+        let k = 1.0e5 * e.displacement_l * 1.0e-3 * INV_FOUR_PI_PER_RAD * e.friction_scale;
+        FrictionCurve {
+            a0: k * (e.fmep_f0_bar * visc_factor + e.pumping_bar),
+            a1: k * e.fmep_f1_bar * visc_factor * KRPM_PER_RAD_S,
+            a2: k * e.fmep_f2_bar * visc_factor * KRPM_PER_RAD_S * KRPM_PER_RAD_S,
+        }
+    }
+
+    /// P_f(ω) = ω·(a₀ + ω·(a₁ + ω·a₂)) (W) at engine speed ω (rad/s).
+    #[inline]
+    pub fn power_w(&self, speed_rad_s: f64) -> f64 {
+        speed_rad_s * (self.a0 + speed_rad_s * (self.a1 + speed_rad_s * self.a2))
+    }
+}
+
 /// Enrichment multiplier 1 + e_cat·x_cat + e_cold·x_cold (-), with
 /// x_cat = clamp((θ_lo − θ_cat)/100 K, 0, 1) and
 /// x_cold = clamp((θ_end − θ_cool)/(θ_end − θ_full), 0, 1).
@@ -73,18 +106,18 @@ pub struct EngineOut {
     pub fuel_w: f64,
 }
 
-/// Engine on one step: brake power demand P_b (W) at speed ω (rad/s); `fuel_per_indicated` is
-/// enrich/η_i, computed once per step.
+/// Engine on one step: brake power demand P_b (W) at speed ω (rad/s), with the friction curve
+/// of this step's oil viscosity; `fuel_per_indicated` is enrich/η_i, computed once per step.
 #[inline]
 pub fn engine(
     e: &Engine,
     brake_power_w: f64,
     speed_rad_s: f64,
-    visc_factor: f64,
+    friction: &FrictionCurve,
     fuel_per_indicated: f64,
     pedal_closed: bool,
 ) -> EngineOut {
-    let friction_w = friction_power_w(e, speed_rad_s, visc_factor);
+    let friction_w = friction.power_w(speed_rad_s);
     let cut =
         pedal_closed && brake_power_w < 0.0 && speed_rad_s * RPM_PER_RAD_S >= e.fuel_cutoff_rpm;
     let indicated_w = if cut {

@@ -6,7 +6,7 @@
 //! P_ind = P_wheel + L_gear + L_tc + P_acc + P_f + P_brakes, and P_fuel = P_ind/η_i·enrich.
 
 use crate::model::driveline::{gearbox_efficiency, gearbox_input_power};
-use crate::model::engine::{engine, EngineOut};
+use crate::model::engine::{engine, EngineOut, FrictionCurve};
 use crate::model::params::Vehicle;
 use crate::model::torque_converter::{Converter, ConverterOut};
 
@@ -36,8 +36,8 @@ pub struct ChainInputs {
     pub accessories_w: f64,
     /// Transmission oil temperature for the gearbox efficiency (°C).
     pub trans_oil_c: f64,
-    /// Friction viscosity factor (-).
-    pub visc_factor: f64,
+    /// Friction power against engine speed at this step's oil viscosity.
+    pub friction: FrictionCurve,
     /// Fuel power per indicated power, enrich/η_i (-).
     pub fuel_per_indicated: f64,
     /// Idle speed (rad/s).
@@ -105,7 +105,7 @@ pub fn chain(v: &Vehicle, conv: &Converter, ctx: &ChainContext, x: &ChainInputs)
         &v.engine,
         brake_w,
         speed,
-        x.visc_factor,
+        &x.friction,
         x.fuel_per_indicated,
         ctx.pedal_closed,
     );

@@ -33,10 +33,10 @@ pub struct Converter {
     b: f64,
     /// 1/(2·TR_s).
     inv_2a: f64,
-    /// K² ((rad/s)²/(N·m)).
-    k2: f64,
     /// 1/K².
     inv_k2: f64,
+    /// 4·TR_s·K², the constant of the capacity quadratic's discriminant.
+    four_a_k2: f64,
     /// SR_c and 1/SR_c.
     coupling: f64,
     inv_coupling: f64,
@@ -52,8 +52,8 @@ impl Converter {
             a,
             b: (a - 1.0) / tc.coupling_speed_ratio,
             inv_2a: 0.5 / a,
-            k2: tc.k_factor * tc.k_factor,
             inv_k2: 1.0 / (tc.k_factor * tc.k_factor),
+            four_a_k2: 4.0 * a * (tc.k_factor * tc.k_factor),
             coupling: tc.coupling_speed_ratio,
             inv_coupling: 1.0 / tc.coupling_speed_ratio,
             overrun: tc.overrun_speed_ratio,
@@ -111,7 +111,7 @@ impl Converter {
             // its capacity, ω_p² = K²·T_t/TR. Together: a·ω_p² − b·ω_t·ω_p − K²·T_t = 0, solved
             // in closed form (no iteration in the 100 ms step).
             let bw = self.b * wt;
-            let w_capacity = (bw + (bw * bw + 4.0 * self.a * self.k2 * tt).sqrt()) * self.inv_2a;
+            let w_capacity = (bw + (bw * bw + self.four_a_k2 * tt).sqrt()) * self.inv_2a;
             let w_coupling = wt * self.inv_coupling;
             let wp = w_capacity.max(w_coupling).max(idle_rad_s);
             let tp = self.pump_torque_nm(tt, wt, wp, w_capacity, w_coupling);
