@@ -15,7 +15,7 @@ use crate::model::engine::{
     cold_fraction, engine, enrichment, idle_speed_rad_s, max_power_w, viscosity_factor,
     FrictionCurve,
 };
-use crate::model::powertrain::{chain, ChainContext, ChainInputs, ChainOut};
+use crate::model::powertrain::{chain, ChainContext, ChainInputs, ChainOut, FixedChain};
 use crate::model::road_load::{
     drag_area_m2, drag_power_w, road_load_with, RoadConditions, RoadLoad, G_MPS2,
 };
@@ -496,7 +496,9 @@ impl Estimator {
             fuel_per_indicated: enrich * d.inv_indicated_efficiency,
             idle_rad_s: idle,
         };
-        let out = chain(v, conv, &ctx, &base);
+        // The estimate; `fixed` also runs the road-load lanes below.
+        let fixed = FixedChain::new(v, conv, &ctx, &base);
+        let out = fixed.run(wheel_w);
         let gps_per_w = d.gps_per_w;
         let gps = |o: &ChainOut| o.engine.fuel_w * gps_per_w;
         let fuel_gps = gps(&out);
@@ -586,11 +588,7 @@ impl Estimator {
         }
         let mut lane_gps = [0.0; WHEEL_LANES];
         for k in 0..n {
-            let xi = ChainInputs {
-                wheel_w: wheel_lane_w[k],
-                ..base
-            };
-            lane_gps[k] = gps(&chain(v, conv, &ctx, &xi));
+            lane_gps[k] = fixed.fuel_w(wheel_lane_w[k]) * gps_per_w;
         }
         for k in 0..n - 2 {
             effect_fuel_gps[wheel_slot[k]] = fuel_gps - lane_gps[k];

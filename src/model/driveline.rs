@@ -46,12 +46,27 @@ pub fn gearbox_efficiency(
     gear: u8,
     oil_c: f64,
 ) -> f64 {
-    (g.c0
-        + g.per_rad_s * input_speed_rad_s
-        + g.per_nm * input_torque_nm.abs()
-        + g.per_gear * gear as f64
-        + g.per_c * oil_c)
-        .clamp(g.min, g.max)
+    let rest = gearbox_efficiency_without_torque(g, input_speed_rad_s, gear, oil_c);
+    gearbox_efficiency_at_torque(g, rest, input_torque_nm)
+}
+
+/// The terms of the gearbox efficiency that do not depend on torque,
+/// c0 + c_ω·ω_in + c_g·g + c_θ·θ_oil (-): fixed within one step's lanes at one gear.
+#[inline]
+pub fn gearbox_efficiency_without_torque(
+    g: &GearboxEfficiency,
+    input_speed_rad_s: f64,
+    gear: u8,
+    oil_c: f64,
+) -> f64 {
+    g.c0 + g.per_rad_s * input_speed_rad_s + g.per_gear * gear as f64 + g.per_c * oil_c
+}
+
+/// The gearbox efficiency from its torque-free terms `rest`,
+/// η = clamp(rest + c_T·|T_in|, min, max) (-).
+#[inline]
+pub fn gearbox_efficiency_at_torque(g: &GearboxEfficiency, rest: f64, input_torque_nm: f64) -> f64 {
+    (rest + g.per_nm * input_torque_nm.abs()).clamp(g.min, g.max)
 }
 
 /// Power at the transmission input for a power P_out at the wheels (W), and the loss (W).

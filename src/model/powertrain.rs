@@ -5,7 +5,9 @@
 //! Power ledger of one step (W), closed by construction and checked by the energy-balance test:
 //! P_ind = P_wheel + L_gear + L_tc + P_acc + P_f + P_brakes, and P_fuel = P_ind/η_i·enrich.
 
-use crate::model::driveline::{gearbox_efficiency, gearbox_input_power};
+use crate::model::driveline::{
+    gearbox_efficiency_at_torque, gearbox_efficiency_without_torque, gearbox_input_power,
+};
 use crate::model::engine::{engine, EngineOut, FrictionCurve};
 use crate::model::params::Vehicle;
 use crate::model::torque_converter::{Converter, ConverterOut};
@@ -69,52 +71,98 @@ impl ChainOut {
 }
 
 /// Evaluates the chain for one step. Always inlined: the estimator evaluates it up to ten
-/// times a step with most inputs shared, and inlined copies let the compiler hoist the shared
-/// work and overlap the independent divisions of the lanes.
+/// times a step with most inputs shared, and inlined copies let the compiler overlap the
+/// independent divisions of the lanes.
 #[inline(always)]
 pub fn chain(v: &Vehicle, conv: &Converter, ctx: &ChainContext, x: &ChainInputs) -> ChainOut {
-    let (eff, loss, out) = if ctx.gear == 0 {
-        // Neutral: the engine idles against its accessories; the brakes take the wheels.
-        let c = ConverterOut {
-            pump_speed_rad_s: x.idle_rad_s,
-            pump_power_w: 0.0,
-            loss_w: 0.0,
-            brake_w: -x.wheel_w,
-        };
-        (1.0, 0.0, c)
-    } else {
+    FixedChain::new(v, conv, ctx, x).run(x.wheel_w)
+}
+
+/// The chain of one context and one set of inputs with the work that does not depend on the
+/// wheel power done once: the lanes of the road-load effects and of the wind band differ from
+/// the estimate only in P_wheel, so each of them costs only what depends on it.
+#[derive(Debug, Clone, Copy)]
+pub struct FixedChain<'a> {
+    v: &'a Vehicle,
+    conv: &'a Converter,
+    ctx: ChainContext,
+    x: ChainInputs,
+    /// The torque-free terms of the gearbox efficiency, c0 + c_ω·ω_t + c_g·g + c_θ·θ_oil (-).
+    eff_without_torque: f64,
+    /// Transmission input torque per watt at the wheels, T_in/P_wheel = 1/ω_t above 1 rad/s,
+    /// else 0 (N·m/W).
+    torque_per_w: f64,
+}
+
+impl<'a> FixedChain<'a> {
+    /// The chain of context `ctx` and inputs `x` (whose wheel power [`FixedChain::run`] replaces).
+    #[inline(always)]
+    pub fn new(v: &'a Vehicle, conv: &'a Converter, ctx: &ChainContext, x: &ChainInputs) -> Self {
         let wt = ctx.turbine_speed_rad_s;
-        let torque = if wt > 1.0 {
-            x.wheel_w * ctx.inv_turbine_speed
+        FixedChain {
+            v,
+            conv,
+            ctx: *ctx,
+            x: *x,
+            eff_without_torque: gearbox_efficiency_without_torque(
+                &v.gearbox,
+                wt,
+                ctx.gear,
+                x.trans_oil_c,
+            ),
+            torque_per_w: if wt > 1.0 { ctx.inv_turbine_speed } else { 0.0 },
+        }
+    }
+
+    /// Fuel power at wheel power P_wheel (W), for a lane.
+    #[inline(always)]
+    pub fn fuel_w(&self, wheel_w: f64) -> f64 {
+        self.run(wheel_w).engine.fuel_w
+    }
+
+    /// The chain at wheel power P_wheel (W).
+    #[inline(always)]
+    pub fn run(&self, wheel_w: f64) -> ChainOut {
+        let (v, conv, ctx, x) = (self.v, self.conv, &self.ctx, &self.x);
+        let (eff, loss, out) = if ctx.gear == 0 {
+            // Neutral: the engine idles against its accessories; the brakes take the wheels.
+            let c = ConverterOut {
+                pump_speed_rad_s: x.idle_rad_s,
+                pump_power_w: 0.0,
+                loss_w: 0.0,
+                brake_w: -wheel_w,
+            };
+            (1.0, 0.0, c)
         } else {
-            0.0
+            let wt = ctx.turbine_speed_rad_s;
+            let torque = wheel_w * self.torque_per_w;
+            let eff = gearbox_efficiency_at_torque(&v.gearbox, self.eff_without_torque, torque);
+            let (p_in, loss) = gearbox_input_power(wheel_w, eff);
+            (
+                eff,
+                loss,
+                conv.run(wt, ctx.inv_turbine_speed, p_in, ctx.locked, x.idle_rad_s),
+            )
         };
-        let eff = gearbox_efficiency(&v.gearbox, wt, torque, ctx.gear, x.trans_oil_c);
-        let (p_in, loss) = gearbox_input_power(x.wheel_w, eff);
-        (
-            eff,
-            loss,
-            conv.run(wt, ctx.inv_turbine_speed, p_in, ctx.locked, x.idle_rad_s),
-        )
-    };
-    let speed = ctx
-        .engine_speed_override_rad_s
-        .unwrap_or(out.pump_speed_rad_s);
-    let brake_w = out.pump_power_w + x.accessories_w;
-    let e = engine(
-        &v.engine,
-        brake_w,
-        speed,
-        &x.friction,
-        x.fuel_per_indicated,
-        ctx.pedal_closed,
-    );
-    ChainOut {
-        engine_speed_rad_s: speed,
-        gearbox_efficiency: eff,
-        gearbox_loss_w: loss,
-        converter: out,
-        brake_w,
-        engine: e,
+        let speed = ctx
+            .engine_speed_override_rad_s
+            .unwrap_or(out.pump_speed_rad_s);
+        let brake_w = out.pump_power_w + x.accessories_w;
+        let e = engine(
+            &v.engine,
+            brake_w,
+            speed,
+            &x.friction,
+            x.fuel_per_indicated,
+            ctx.pedal_closed,
+        );
+        ChainOut {
+            engine_speed_rad_s: speed,
+            gearbox_efficiency: eff,
+            gearbox_loss_w: loss,
+            converter: out,
+            brake_w,
+            engine: e,
+        }
     }
 }
