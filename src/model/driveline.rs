@@ -112,7 +112,9 @@ pub fn shift_thresholds_rpm(s: &ShiftSchedule, load: f64, cold: f64) -> (f64, f6
 
 /// Advances the shift schedule by one step. Upshifts go one gear at a time after the dwell
 /// time; downshifts (kick-down) go straight to the highest gear that keeps the engine above
-/// the downshift speed. Below 2 km/h the box is in first.
+/// the downshift speed. Below 2 km/h the box is in first. Inlined: the estimator calls it for
+/// the modelled and the hot schedule each step, with most arguments shared.
+#[inline]
 pub fn shift(
     vehicle: &Vehicle,
     state: ShiftState,
