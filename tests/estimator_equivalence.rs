@@ -285,7 +285,7 @@ fn record() -> String {
             for (s, (_, v)) in sums.iter_mut().zip(&f) {
                 *s += v.abs();
             }
-            if step % SAMPLE_EVERY == 0 {
+            if step.is_multiple_of(SAMPLE_EVERY) {
                 write!(text, "S {} {step}", case.name).unwrap();
                 for (_, v) in &f {
                     write!(text, " {v:.11e}").unwrap();

@@ -142,3 +142,36 @@ pub fn max_power_w(e: &Engine, speed_rad_s: f64) -> f64 {
     let curve = e.max_power_kw * 1000.0 * x * (2.0 - x);
     curve.min(e.max_torque_nm * speed_rad_s).max(0.0)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fusion_engine() -> Engine {
+        crate::model::Vehicle::from_toml(
+            include_str!("../../config/vehicles/ford-fusion-2011.toml"),
+            "fusion",
+        )
+        .unwrap()
+        .engine
+    }
+
+    /// The multiplied-out cubic is the FMEP law it was derived from, to rounding, over the
+    /// engine's speed range and from hot to very cold oil.
+    #[test]
+    fn friction_curve_is_the_fmep_law() {
+        let e = fusion_engine();
+        for visc in [1.0, 1.7, 4.0, 12.0] {
+            let curve = FrictionCurve::new(&e, visc);
+            for rpm in [0.0, 600.0, 800.0, 1500.0, 3000.0, 6500.0] {
+                let w = rpm * RAD_S_PER_RPM;
+                let law = friction_power_w(&e, w, visc);
+                let cubic = curve.power_w(w);
+                assert!(
+                    (cubic - law).abs() <= 1e-12 * law.abs().max(1.0),
+                    "φ {visc}, {rpm} rpm: law {law}, cubic {cubic}"
+                );
+            }
+        }
+    }
+}
