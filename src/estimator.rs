@@ -8,16 +8,16 @@
 use crate::model::accessories::{ac_compressor_w, ac_engaged};
 use crate::model::ambient::{density_from_signals, STANDARD_DENSITY_KG_M3};
 use crate::model::driveline::{
-    locked_up, shift, trans_cold_fraction, turbine_speed_rad_s, ShiftState, RAD_S_PER_RPM,
-    RPM_PER_RAD_S,
+    locked_up, shift, trans_cold_fraction, turbine_speed_rad_s, DrivelineConstants, ShiftState,
+    RAD_S_PER_RPM, RPM_PER_RAD_S,
 };
 use crate::model::engine::{
     cold_fraction, engine, enrichment, idle_speed_rad_s, max_power_w, viscosity_factor,
-    FrictionCurve,
+    EngineConstants, FrictionCurve,
 };
 use crate::model::powertrain::{chain, ChainContext, ChainInputs, ChainOut, FixedChain};
 use crate::model::road_load::{
-    drag_area_m2, drag_power_w, road_load_with, RoadConditions, RoadLoad, G_MPS2,
+    drag_power_w, road_load_with, BodyConstants, RoadConditions, RoadLoad, G_MPS2,
 };
 use crate::model::thermal::{self, HeatRejected, HeatSources, ThermalReciprocals, ThermalState};
 use crate::model::torque_converter::Converter;
@@ -166,8 +166,17 @@ pub struct Estimate {
 /// divides by no parameter (each is the reciprocal or product its name says).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Derived {
-    /// Drag per unit air density, ½·Cd·A or C/ρ_ref (m²).
-    drag_area_m2: f64,
+    /// Drag area per unit density and the wheels' translating mass.
+    body: BodyConstants,
+    /// Reciprocals of the engine's constants.
+    engine: EngineConstants,
+    /// Driveline speed per vehicle speed and the transmission oil's cold span.
+    driveline: DrivelineConstants,
+    /// Mass ratio of the `vehicle_mass` lane, nominal/(nominal + payload) (-).
+    nominal_mass_ratio: f64,
+    /// Head wind and the half-width of the wind band (m/s).
+    headwind_mps: f64,
+    wind_band_mps: f64,
     /// 1/P_rated (1/W), for the load fraction of the shift schedule.
     inv_max_power_w: f64,
     /// 1/η_i (-), fuel power per indicated power of a hot engine.
@@ -188,7 +197,13 @@ impl Derived {
     fn new(v: &Vehicle) -> Self {
         let density_g_per_gal = v.fuel.density_kg_per_l * 1000.0 * LITRES_PER_GALLON;
         Derived {
-            drag_area_m2: drag_area_m2(&v.body),
+            body: BodyConstants::new(&v.body),
+            engine: EngineConstants::new(&v.engine),
+            driveline: DrivelineConstants::new(v),
+            nominal_mass_ratio: v.body.mass_kg
+                / (v.body.mass_kg + v.effects.vehicle_mass.payload_kg),
+            headwind_mps: v.effects.wind.headwind_kph / 3.6,
+            wind_band_mps: v.effects.wind.band_kph / 3.6,
             inv_max_power_w: 1.0 / (v.engine.max_power_kw * 1000.0),
             inv_indicated_efficiency: 1.0 / v.engine.indicated_efficiency,
             gps_per_w: 1000.0 / v.fuel.lhv_j_per_kg,
@@ -403,11 +418,7 @@ impl Estimator {
         } else {
             STANDARD_DENSITY_KG_M3
         };
-        let wind = if fx.wind.enabled {
-            fx.wind.headwind_kph / 3.6
-        } else {
-            0.0
-        };
+        let wind = if fx.wind.enabled { d.headwind_mps } else { 0.0 };
         let cond = RoadConditions {
             mass_kg: mass,
             grade,
@@ -415,22 +426,23 @@ impl Estimator {
             headwind_mps: wind,
             g_mps2: G_MPS2,
         };
-        let road = road_load_with(&v.body, d.drag_area_m2, &cond, v0, v1, dt);
+        let road = road_load_with(&v.body, &d.body, &cond, v0, v1, dt);
         let wheel_w = road.total_w();
 
         // Thermal effects.
         let hot_visc = 1.0;
         let (visc, enrich, eng_cold) = if fx.engine_thermal.enabled {
-            let c = cold_fraction(&v.engine, th.coolant_c);
+            let c = cold_fraction(&v.engine, &d.engine, th.coolant_c);
             let visc = match self.visc_memo {
                 Some((oil_c, f)) if oil_c == th.oil_c => f,
                 _ => {
-                    let f = viscosity_factor(&v.engine, th.oil_c);
+                    let f = viscosity_factor(&v.engine, &d.engine, th.oil_c);
                     self.visc_memo = Some((th.oil_c, f));
                     f
                 }
             };
-            (visc, enrichment(&v.engine, th.coolant_c, th.catalyst_c), c)
+            let enrich = enrichment(&v.engine, &d.engine, th.coolant_c, th.catalyst_c);
+            (visc, enrich, c)
         } else {
             (hot_visc, 1.0, 0.0)
         };
@@ -441,7 +453,7 @@ impl Estimator {
         } else {
             v.thermal.trans_hot_c
         };
-        let trans_cold = trans_cold_fraction(v, trans_c);
+        let trans_cold = trans_cold_fraction(v, &d.driveline, trans_c);
 
         // Accessories.
         let ac_w = if fx.air_conditioning.enabled
@@ -457,11 +469,11 @@ impl Estimator {
         let load = (wheel_w * d.inv_max_power_w).clamp(0.0, 1.0);
         // With warm oil and the two schedules in step, the hot schedule is the modelled one.
         let in_step = trans_cold == 0.0 && self.shift_hot == self.shift;
-        self.shift = shift(v, self.shift, v1, load, trans_cold, dt);
+        self.shift = shift(v, &d.driveline, self.shift, v1, load, trans_cold, dt);
         self.shift_hot = if in_step {
             self.shift
         } else {
-            shift(v, self.shift_hot, v1, load, 0.0, dt)
+            shift(v, &d.driveline, self.shift_hot, v1, load, 0.0, dt)
         };
         let gear_model = self.shift.gear;
         let gear_used = match (observer, x.gear) {
@@ -469,7 +481,7 @@ impl Estimator {
             _ => gear_model,
         };
         let ctx_for = |gear: u8, cold: f64| {
-            let wt = turbine_speed_rad_s(v, mean_v, gear);
+            let wt = turbine_speed_rad_s(v, &d.driveline, mean_v, gear);
             ChainContext {
                 gear,
                 locked: gear > 0 && locked_up(v, gear, mean_v, cold),
@@ -512,7 +524,7 @@ impl Estimator {
         // A/C changes only the accessory load on the crankshaft, after the converter, so its
         // lane re-runs only the engine. The thermal lanes change the driveline and engine and
         // run the whole chain.
-        let drag_at = |rho: f64, wind: f64| drag_power_w(d.drag_area_m2, rho, mean_v, wind);
+        let drag_at = |rho: f64, wind: f64| drag_power_w(d.body.drag_area_m2, rho, mean_v, wind);
         const WHEEL_LANES: usize = 6;
         let mut wheel_lane_w = [0.0; WHEEL_LANES];
         let mut wheel_slot = [usize::MAX; WHEEL_LANES];
@@ -538,7 +550,7 @@ impl Estimator {
         if fx.vehicle_mass.enabled {
             wheel_lane(
                 Effect::VehicleMass,
-                road.total_at_mass_w(mass_nominal, &cond),
+                road.total_at_mass_ratio_w(d.nominal_mass_ratio),
             );
         }
         if fx.air_conditioning.enabled && ac_w != 0.0 {
@@ -581,7 +593,7 @@ impl Estimator {
                     fuel_gps - gps(&chain(v, conv, &ci, &xi));
             }
         }
-        let band = fx.wind.band_kph / 3.6;
+        let band = d.wind_band_mps;
         for w in [-band, band] {
             wheel_lane_w[n] = road.total_with_drag_w(drag_at(rho, wind + w));
             n += 1;
@@ -621,7 +633,7 @@ impl Estimator {
         let mpg = |dist_m: f64, g: f64| {
             (g > 0.0 && dist_m > 0.0).then(|| dist_m * d.g_per_gal_per_m_per_mi / g)
         };
-        let pmax = max_power_w(&v.engine, out.engine_speed_rad_s).max(1.0);
+        let pmax = max_power_w(&v.engine, &d.engine, out.engine_speed_rad_s).max(1.0);
         Estimate {
             elapsed_s: self.elapsed_s,
             speed_mps: v1,

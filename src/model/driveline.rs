@@ -9,16 +9,42 @@ pub const RAD_S_PER_RPM: f64 = std::f64::consts::PI / 30.0;
 /// divisions out of the 100 ms step.
 pub const RPM_PER_RAD_S: f64 = 30.0 / std::f64::consts::PI;
 
-/// Transmission input (turbine) speed in gear g (1-based), ω_t = v/r · i_fd · i_g (rad/s).
-pub fn turbine_speed_rad_s(vehicle: &Vehicle, speed_mps: f64, gear: u8) -> f64 {
-    in_gear(vehicle, final_drive_speed_rad_s(vehicle, speed_mps), gear)
+/// Constants of the driveline derived once from the vehicle, so that the 100 ms step divides
+/// by no parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DrivelineConstants {
+    /// i_fd/r (rad/m): speed behind the final drive per unit vehicle speed.
+    final_drive_per_m: f64,
+    /// 1/(θ_hot − θ_cold) (1/K), the transmission oil's cold fraction per kelvin.
+    inv_trans_span: f64,
 }
 
-/// Speed behind the final drive per unit gear ratio, v/r · i_fd (rad/s): the part of ω_t that
+impl DrivelineConstants {
+    /// The constants of a vehicle's driveline.
+    pub fn new(vehicle: &Vehicle) -> Self {
+        let t = &vehicle.thermal;
+        DrivelineConstants {
+            final_drive_per_m: vehicle.driveline.final_drive_ratio / vehicle.body.wheel_radius_m,
+            inv_trans_span: 1.0 / (t.trans_hot_c - t.trans_cold_c),
+        }
+    }
+}
+
+/// Transmission input (turbine) speed in gear g (1-based), ω_t = v/r · i_fd · i_g (rad/s).
+pub fn turbine_speed_rad_s(
+    vehicle: &Vehicle,
+    k: &DrivelineConstants,
+    speed_mps: f64,
+    gear: u8,
+) -> f64 {
+    in_gear(vehicle, final_drive_speed_rad_s(k, speed_mps), gear)
+}
+
+/// Speed behind the final drive per unit gear ratio, v · i_fd/r (rad/s): the part of ω_t that
 /// does not depend on the gear, computed once when several gears are tried.
 #[inline]
-pub fn final_drive_speed_rad_s(vehicle: &Vehicle, speed_mps: f64) -> f64 {
-    speed_mps.max(0.0) / vehicle.body.wheel_radius_m * vehicle.driveline.final_drive_ratio
+pub fn final_drive_speed_rad_s(k: &DrivelineConstants, speed_mps: f64) -> f64 {
+    speed_mps.max(0.0) * k.final_drive_per_m
 }
 
 /// ω_t = (v/r · i_fd) · i_g from the speed behind the final drive (rad/s); gears outside the
@@ -31,9 +57,8 @@ fn in_gear(vehicle: &Vehicle, final_drive_rad_s: f64, gear: u8) -> f64 {
 }
 
 /// Fraction of "cold" of the transmission oil, x = clamp((θ_hot − θ)/(θ_hot − θ_cold), 0, 1).
-pub fn trans_cold_fraction(vehicle: &Vehicle, trans_oil_c: f64) -> f64 {
-    let t = &vehicle.thermal;
-    ((t.trans_hot_c - trans_oil_c) / (t.trans_hot_c - t.trans_cold_c)).clamp(0.0, 1.0)
+pub fn trans_cold_fraction(vehicle: &Vehicle, k: &DrivelineConstants, trans_oil_c: f64) -> f64 {
+    ((vehicle.thermal.trans_hot_c - trans_oil_c) * k.inv_trans_span).clamp(0.0, 1.0)
 }
 
 /// Gearbox + transaxle efficiency η = c0 + c_ω·ω_in + c_T·|T_in| + c_g·g + c_θ·θ_oil,
@@ -117,6 +142,7 @@ pub fn shift_thresholds_rpm(s: &ShiftSchedule, load: f64, cold: f64) -> (f64, f6
 #[inline]
 pub fn shift(
     vehicle: &Vehicle,
+    k: &DrivelineConstants,
     state: ShiftState,
     speed_mps: f64,
     load: f64,
@@ -138,7 +164,7 @@ pub fn shift(
         return next;
     }
     let (up, dn) = shift_thresholds_rpm(&vehicle.shift, load, cold);
-    let behind_final_drive = final_drive_speed_rad_s(vehicle, speed_mps);
+    let behind_final_drive = final_drive_speed_rad_s(k, speed_mps);
     let rpm = |g: u8| in_gear(vehicle, behind_final_drive, g) * RPM_PER_RAD_S;
     if rpm(next.gear) < dn && next.gear > 1 {
         let mut g = next.gear - 1;

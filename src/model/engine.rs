@@ -22,12 +22,33 @@ pub const KRPM_PER_RAD_S: f64 = 30.0 / std::f64::consts::PI / 1000.0;
 /// divides by π.
 const INV_FOUR_PI_PER_RAD: f64 = 0.25 / std::f64::consts::PI;
 
+/// Reciprocals of the engine's constants, derived once from its parameters so that the 100 ms
+/// step divides by no parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EngineConstants {
+    /// 1/(θ_hot + θ2) (1/K), the hot end of the Vogel law.
+    inv_hot_vogel: f64,
+    /// 1/(θ_end − θ_full) (1/K), cold enrichment per kelvin.
+    inv_enrich_span: f64,
+    /// 1/n_rated (1/rpm).
+    inv_max_power_rpm: f64,
+}
+
+impl EngineConstants {
+    /// The constants of engine `e`.
+    pub fn new(e: &Engine) -> Self {
+        EngineConstants {
+            inv_hot_vogel: 1.0 / (e.hot_oil_c + e.vogel_theta2_c),
+            inv_enrich_span: 1.0 / (e.enrich_end_c - e.enrich_full_c),
+            inv_max_power_rpm: 1.0 / e.max_power_rpm,
+        }
+    }
+}
+
 /// Friction-viscosity factor (ν(θ)/ν(θ_hot))^n by the Vogel law (-); θ clamped to ≥ −40 °C.
-pub fn viscosity_factor(e: &Engine, oil_c: f64) -> f64 {
+pub fn viscosity_factor(e: &Engine, k: &EngineConstants, oil_c: f64) -> f64 {
     let t = oil_c.max(-40.0);
-    (e.viscosity_exponent
-        * e.vogel_theta1_c
-        * (1.0 / (t + e.vogel_theta2_c) - 1.0 / (e.hot_oil_c + e.vogel_theta2_c)))
+    (e.viscosity_exponent * e.vogel_theta1_c * (1.0 / (t + e.vogel_theta2_c) - k.inv_hot_vogel))
         .exp()
 }
 
@@ -78,14 +99,15 @@ impl FrictionCurve {
 /// Enrichment multiplier 1 + e_cat·x_cat + e_cold·x_cold (-), with
 /// x_cat = clamp((θ_lo − θ_cat)/100 K, 0, 1) and
 /// x_cold = clamp((θ_end − θ_cool)/(θ_end − θ_full), 0, 1).
-pub fn enrichment(e: &Engine, coolant_c: f64, catalyst_c: f64) -> f64 {
-    1.0 + e.enrich_catalyst * ((e.catalyst_lightoff_c - catalyst_c) / 100.0).clamp(0.0, 1.0)
-        + e.enrich_cold * cold_fraction(e, coolant_c)
+pub fn enrichment(e: &Engine, k: &EngineConstants, coolant_c: f64, catalyst_c: f64) -> f64 {
+    1.0 + e.enrich_catalyst * ((e.catalyst_lightoff_c - catalyst_c) * 0.01).clamp(0.0, 1.0)
+        + e.enrich_cold * cold_fraction(e, k, coolant_c)
 }
 
-/// How cold the coolant is for enrichment and fast idle, 0 (warm) to 1 (fully cold).
-pub fn cold_fraction(e: &Engine, coolant_c: f64) -> f64 {
-    ((e.enrich_end_c - coolant_c) / (e.enrich_end_c - e.enrich_full_c)).clamp(0.0, 1.0)
+/// How cold the coolant is for enrichment and fast idle, 0 (warm) to 1 (fully cold),
+/// x_cold = clamp((θ_end − θ_cool)/(θ_end − θ_full), 0, 1).
+pub fn cold_fraction(e: &Engine, k: &EngineConstants, coolant_c: f64) -> f64 {
+    ((e.enrich_end_c - coolant_c) * k.inv_enrich_span).clamp(0.0, 1.0)
 }
 
 /// Idle speed with fast idle on a cold engine, ω_idle = (n_idle + n_fast·x_cold)·2π/60 (rad/s).
@@ -136,9 +158,9 @@ pub fn engine(
 /// Maximum brake power at engine speed ω (W): a parabola through the rated point, capped by
 /// peak torque, P_max(n) = min(T_max·ω, P_rated·(n/n_rated)·(2 − n/n_rated)·c), a smooth
 /// full-load curve good enough for the driver's limit and the load fraction.
-pub fn max_power_w(e: &Engine, speed_rad_s: f64) -> f64 {
+pub fn max_power_w(e: &Engine, k: &EngineConstants, speed_rad_s: f64) -> f64 {
     let n = speed_rad_s * RPM_PER_RAD_S;
-    let x = (n / e.max_power_rpm).clamp(0.0, 1.2);
+    let x = (n * k.inv_max_power_rpm).clamp(0.0, 1.2);
     let curve = e.max_power_kw * 1000.0 * x * (2.0 - x);
     curve.min(e.max_torque_nm * speed_rad_s).max(0.0)
 }

@@ -102,17 +102,37 @@ fn rolling_force_n(body: &Body, mass_kg: f64, g_mps2: f64, mean_speed_mps: f64) 
     }
 }
 
-/// Road load of one step from speeds v₀, v₁ (m/s) over dt (s).
-pub fn road_load(body: &Body, c: &RoadConditions, v0: f64, v1: f64, dt: f64) -> RoadLoad {
-    road_load_with(body, drag_area_m2(body), c, v0, v1, dt)
+/// Constants of the body derived once, so that the 100 ms step divides by no parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyConstants {
+    /// Drag per unit air density, [`drag_area_m2`] (m²).
+    pub drag_area_m2: f64,
+    /// The wheels' rotational inertia as a translating mass, I_w/r² (kg).
+    pub wheel_mass_kg: f64,
 }
 
-/// [`road_load`] with the drag area of [`drag_area_m2`] given (m²), for a caller that computes
-/// it once per trip.
+impl BodyConstants {
+    /// The constants of a body.
+    pub fn new(body: &Body) -> Self {
+        let r = body.wheel_radius_m;
+        BodyConstants {
+            drag_area_m2: drag_area_m2(body),
+            wheel_mass_kg: body.wheel_inertia_kg_m2 / (r * r),
+        }
+    }
+}
+
+/// Road load of one step from speeds v₀, v₁ (m/s) over dt (s).
+pub fn road_load(body: &Body, c: &RoadConditions, v0: f64, v1: f64, dt: f64) -> RoadLoad {
+    road_load_with(body, &BodyConstants::new(body), c, v0, v1, dt)
+}
+
+/// [`road_load`] with the body's constants given, for a caller that computes them once per
+/// trip.
 #[inline]
 pub fn road_load_with(
     body: &Body,
-    drag_area_m2: f64,
+    k: &BodyConstants,
     c: &RoadConditions,
     v0: f64,
     v1: f64,
@@ -125,16 +145,15 @@ pub fn road_load_with(
     // Both kinetic terms are ½·(mass)·(v₁² − v₀²)/dt; the wheels' mass is I_w/r², since
     // ½·I_w·((v₁/r)² − (v₀/r)²) = ½·(I_w/r²)·(v₁² − v₀²).
     let dv2_per_2dt = (v1 * v1 - v0 * v0) * (0.5 / dt);
-    let r = body.wheel_radius_m;
     let accel_w = c.mass_kg * dv2_per_2dt;
-    let wheel_inertia_w = body.wheel_inertia_kg_m2 / (r * r) * dv2_per_2dt;
+    let wheel_inertia_w = k.wheel_mass_kg * dv2_per_2dt;
     RoadLoad {
         mean_speed_mps: v,
         accel_w,
         wheel_inertia_w,
         rolling_w: rolling_force_n(body, c.mass_kg, c.g_mps2, v) * cos_t * v,
         ascent_w: c.mass_kg * c.g_mps2 * sin_t * v,
-        drag_w: drag_power_w(drag_area_m2, c.density_kg_m3, v, c.headwind_mps),
+        drag_w: drag_power_w(k.drag_area_m2, c.density_kg_m3, v, c.headwind_mps),
     }
 }
 
@@ -148,10 +167,11 @@ impl RoadLoad {
             + rolling_force_n(body, c.mass_kg, c.g_mps2, v) * v
     }
 
-    /// The same step with the mass-dependent terms at another mass (W). Coast-down rolling
-    /// resistance is measured at the test mass and scales with it too.
-    pub fn total_at_mass_w(&self, mass_kg: f64, c: &RoadConditions) -> f64 {
-        let k = mass_kg / c.mass_kg;
+    /// The same step with the mass-dependent terms at another mass m' (W), given the ratio
+    /// k = m'/m to the step's mass (the estimator's is fixed per trip, so it is derived once):
+    /// (P_a + P_r + P_g)·k + P_w + P_d. Coast-down rolling resistance is measured at the test
+    /// mass and scales with it too.
+    pub fn total_at_mass_ratio_w(&self, k: f64) -> f64 {
         (self.accel_w + self.rolling_w + self.ascent_w) * k + self.wheel_inertia_w + self.drag_w
     }
 
