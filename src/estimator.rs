@@ -174,8 +174,9 @@ struct Derived {
     driveline: DrivelineConstants,
     /// Mass ratio of the `vehicle_mass` lane, nominal/(nominal + payload) (-).
     nominal_mass_ratio: f64,
-    /// Head wind and the half-width of the wind band (m/s).
+    /// Head wind of the `wind` effect (m/s).
     headwind_mps: f64,
+    /// Half-width of the unmeasured-wind band (m/s).
     wind_band_mps: f64,
     /// 1/P_rated (1/W), for the load fraction of the shift schedule.
     inv_max_power_w: f64,
@@ -218,9 +219,13 @@ impl Derived {
 /// division (and, from elevation, a power), and the signals often hold still for many steps.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct DensityMemo {
+    /// Ambient temperature used (°C).
     ambient_c: f64,
+    /// Barometric pressure signal (Pa).
     baro_pa: Option<f64>,
+    /// Elevation signal (m).
     elevation_m: Option<f64>,
+    /// The density these gave (kg/m³).
     density_kg_m3: f64,
 }
 

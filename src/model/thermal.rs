@@ -106,10 +106,13 @@ impl HeatRejected {
 /// 100 ms step divides by no parameter (a division costs several multiplications).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ThermalReciprocals {
-    /// 1/C_e, 1/C_o, 1/C_c, 1/C_t (K/J).
+    /// 1/C_e, block and coolant (K/J).
     pub inv_engine_c: f64,
+    /// 1/C_o, engine oil (K/J).
     pub inv_oil_c: f64,
+    /// 1/C_c, catalyst (K/J).
     pub inv_catalyst_c: f64,
+    /// 1/C_t, transmission oil (K/J).
     pub inv_trans_c: f64,
     /// 1/(θ_full − θ_open) (1/K), the thermostat's opening per kelvin.
     pub inv_thermostat_span: f64,
