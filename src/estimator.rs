@@ -8,14 +8,18 @@
 use crate::model::accessories::{ac_compressor_w, ac_engaged};
 use crate::model::ambient::{density_from_signals, STANDARD_DENSITY_KG_M3};
 use crate::model::driveline::{
-    locked_up, shift, trans_cold_fraction, turbine_speed_rad_s, ShiftState, RAD_S_PER_RPM,
+    locked_up, shift, trans_cold_fraction, turbine_speed_rad_s, DrivelineConstants, ShiftState,
+    RAD_S_PER_RPM, RPM_PER_RAD_S,
 };
 use crate::model::engine::{
-    cold_fraction, enrichment, idle_speed_rad_s, max_power_w, viscosity_factor,
+    cold_fraction, engine, enrichment, idle_speed_rad_s, max_power_w, viscosity_factor,
+    EngineConstants, FrictionCurve,
 };
-use crate::model::powertrain::{chain, ChainContext, ChainInputs, ChainOut};
-use crate::model::road_load::{drag_w, road_load, RoadConditions, RoadLoad, G_MPS2};
-use crate::model::thermal::{self, HeatRejected, HeatSources, ThermalState};
+use crate::model::powertrain::{chain, ChainContext, ChainInputs, ChainOut, FixedChain};
+use crate::model::road_load::{
+    drag_power_w, road_load_with, BodyConstants, RoadConditions, RoadLoad, G_MPS2,
+};
+use crate::model::thermal::{self, HeatRejected, HeatSources, ThermalReciprocals, ThermalState};
 use crate::model::torque_converter::Converter;
 use crate::model::{Effect, Vehicle, EFFECT_COUNT};
 
@@ -158,11 +162,83 @@ pub struct Estimate {
     pub power: PowerFlows,
 }
 
+/// Constants derived once from the vehicle in [`Estimator::new`], so that the 100 ms step
+/// divides by no parameter (each is the reciprocal or product its name says).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Derived {
+    /// Drag area per unit density and the wheels' translating mass.
+    body: BodyConstants,
+    /// Reciprocals of the engine's constants.
+    engine: EngineConstants,
+    /// Driveline speed per vehicle speed and the transmission oil's cold span.
+    driveline: DrivelineConstants,
+    /// Mass ratio of the `vehicle_mass` lane, nominal/(nominal + payload) (-).
+    nominal_mass_ratio: f64,
+    /// Head wind of the `wind` effect (m/s).
+    headwind_mps: f64,
+    /// Half-width of the unmeasured-wind band (m/s).
+    wind_band_mps: f64,
+    /// 1/P_rated (1/W), for the load fraction of the shift schedule.
+    inv_max_power_w: f64,
+    /// 1/η_i (-), fuel power per indicated power of a hot engine.
+    inv_indicated_efficiency: f64,
+    /// 1000/LHV (g/J), fuel mass rate per fuel power.
+    gps_per_w: f64,
+    /// Fuel density over metres per mile, ρ_f·(g/gal)/(m/mi) (g·mi/(gal·m)), so that
+    /// mpg = distance·this/fuel.
+    g_per_gal_per_m_per_mi: f64,
+    /// Reciprocals of the thermal network's constants.
+    thermal: ThermalReciprocals,
+    /// Friction curve with hot oil (viscosity factor 1), for the engine-thermal lane.
+    hot_friction: FrictionCurve,
+}
+
+impl Derived {
+    /// The constants of a vehicle.
+    fn new(v: &Vehicle) -> Self {
+        let density_g_per_gal = v.fuel.density_kg_per_l * 1000.0 * LITRES_PER_GALLON;
+        Derived {
+            body: BodyConstants::new(&v.body),
+            engine: EngineConstants::new(&v.engine),
+            driveline: DrivelineConstants::new(v),
+            nominal_mass_ratio: v.body.mass_kg
+                / (v.body.mass_kg + v.effects.vehicle_mass.payload_kg),
+            headwind_mps: v.effects.wind.headwind_kph / 3.6,
+            wind_band_mps: v.effects.wind.band_kph / 3.6,
+            inv_max_power_w: 1.0 / (v.engine.max_power_kw * 1000.0),
+            inv_indicated_efficiency: 1.0 / v.engine.indicated_efficiency,
+            gps_per_w: 1000.0 / v.fuel.lhv_j_per_kg,
+            g_per_gal_per_m_per_mi: density_g_per_gal / METRES_PER_MILE,
+            thermal: ThermalReciprocals::new(&v.thermal),
+            hot_friction: FrictionCurve::new(&v.engine, 1.0),
+        }
+    }
+}
+
+/// The air-density signals of the last step and the density they gave: density needs a
+/// division (and, from elevation, a power), and the signals often hold still for many steps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct DensityMemo {
+    /// Ambient temperature used (°C).
+    ambient_c: f64,
+    /// Barometric pressure signal (Pa).
+    baro_pa: Option<f64>,
+    /// Elevation signal (m).
+    elevation_m: Option<f64>,
+    /// The density these gave (kg/m³).
+    density_kg_m3: f64,
+}
+
 /// The estimator: parameters plus the state carried between steps.
 #[derive(Debug, Clone)]
 pub struct Estimator {
     vehicle: Vehicle,
     converter: Converter,
+    derived: Derived,
+    density_memo: Option<DensityMemo>,
+    /// The oil temperature of the last viscosity factor and the factor (°C, -): the Vogel law
+    /// needs an exponential, and a measured oil temperature holds still between its updates.
+    visc_memo: Option<(f64, f64)>,
     config: EstimatorConfig,
     started: bool,
     prev_speed_mps: f64,
@@ -185,6 +261,9 @@ impl Estimator {
         Estimator {
             vehicle: vehicle.clone(),
             converter: Converter::new(&vehicle.torque_converter),
+            derived: Derived::new(vehicle),
+            density_memo: None,
+            visc_memo: None,
             config,
             started: false,
             prev_speed_mps: 0.0,
@@ -254,6 +333,7 @@ impl Estimator {
         }
         let v = &self.vehicle;
         let conv = &self.converter;
+        let d = &self.derived;
         let fx = &v.effects;
         let dt = if dt.is_finite() && dt > 0.0 { dt } else { 0.1 };
         let v1 = if x.speed_mps.is_finite() {
@@ -315,22 +395,35 @@ impl Estimator {
         } else {
             0.0
         };
-        let rho_signal = density_from_signals(
-            ambient_c,
-            x.baro_pa.map(|p| p / 1000.0),
-            x.elevation_m,
-            fx.air_density.elevation_m,
-        );
         let rho = if fx.air_density.enabled {
-            rho_signal
+            match self.density_memo {
+                Some(m)
+                    if m.ambient_c == ambient_c
+                        && m.baro_pa == x.baro_pa
+                        && m.elevation_m == x.elevation_m =>
+                {
+                    m.density_kg_m3
+                }
+                _ => {
+                    let rho = density_from_signals(
+                        ambient_c,
+                        x.baro_pa.map(|p| p / 1000.0),
+                        x.elevation_m,
+                        fx.air_density.elevation_m,
+                    );
+                    self.density_memo = Some(DensityMemo {
+                        ambient_c,
+                        baro_pa: x.baro_pa,
+                        elevation_m: x.elevation_m,
+                        density_kg_m3: rho,
+                    });
+                    rho
+                }
+            }
         } else {
             STANDARD_DENSITY_KG_M3
         };
-        let wind = if fx.wind.enabled {
-            fx.wind.headwind_kph / 3.6
-        } else {
-            0.0
-        };
+        let wind = if fx.wind.enabled { d.headwind_mps } else { 0.0 };
         let cond = RoadConditions {
             mass_kg: mass,
             grade,
@@ -338,18 +431,23 @@ impl Estimator {
             headwind_mps: wind,
             g_mps2: G_MPS2,
         };
-        let road = road_load(&v.body, &cond, v0, v1, dt);
+        let road = road_load_with(&v.body, &d.body, &cond, v0, v1, dt);
         let wheel_w = road.total_w();
 
         // Thermal effects.
         let hot_visc = 1.0;
         let (visc, enrich, eng_cold) = if fx.engine_thermal.enabled {
-            let c = cold_fraction(&v.engine, th.coolant_c);
-            (
-                viscosity_factor(&v.engine, th.oil_c),
-                enrichment(&v.engine, th.coolant_c, th.catalyst_c),
-                c,
-            )
+            let c = cold_fraction(&v.engine, &d.engine, th.coolant_c);
+            let visc = match self.visc_memo {
+                Some((oil_c, f)) if oil_c == th.oil_c => f,
+                _ => {
+                    let f = viscosity_factor(&v.engine, &d.engine, th.oil_c);
+                    self.visc_memo = Some((th.oil_c, f));
+                    f
+                }
+            };
+            let enrich = enrichment(&v.engine, &d.engine, th.coolant_c, th.catalyst_c);
+            (visc, enrich, c)
         } else {
             (hot_visc, 1.0, 0.0)
         };
@@ -360,7 +458,7 @@ impl Estimator {
         } else {
             v.thermal.trans_hot_c
         };
-        let trans_cold = trans_cold_fraction(v, trans_c);
+        let trans_cold = trans_cold_fraction(v, &d.driveline, trans_c);
 
         // Accessories.
         let ac_w = if fx.air_conditioning.enabled
@@ -373,16 +471,22 @@ impl Estimator {
         let acc_w = v.accessories.alternator_w + ac_w;
 
         // Shift schedule (modelled), and the hot-oil schedule for the transmission attribution.
-        let load = (wheel_w / (v.engine.max_power_kw * 1000.0)).clamp(0.0, 1.0);
-        self.shift = shift(v, self.shift, v1, load, trans_cold, dt);
-        self.shift_hot = shift(v, self.shift_hot, v1, load, 0.0, dt);
+        let load = (wheel_w * d.inv_max_power_w).clamp(0.0, 1.0);
+        // With warm oil and the two schedules in step, the hot schedule is the modelled one.
+        let in_step = trans_cold == 0.0 && self.shift_hot == self.shift;
+        self.shift = shift(v, &d.driveline, self.shift, v1, load, trans_cold, dt);
+        self.shift_hot = if in_step {
+            self.shift
+        } else {
+            shift(v, &d.driveline, self.shift_hot, v1, load, 0.0, dt)
+        };
         let gear_model = self.shift.gear;
         let gear_used = match (observer, x.gear) {
             (true, Some(g)) if (g as usize) <= v.gears() => g,
             _ => gear_model,
         };
         let ctx_for = |gear: u8, cold: f64| {
-            let wt = turbine_speed_rad_s(v, mean_v, gear);
+            let wt = turbine_speed_rad_s(v, &d.driveline, mean_v, gear);
             ChainContext {
                 gear,
                 locked: gear > 0 && locked_up(v, gear, mean_v, cold),
@@ -401,70 +505,110 @@ impl Estimator {
             wheel_w,
             accessories_w: acc_w,
             trans_oil_c: trans_c,
-            visc_factor: visc,
-            fuel_per_indicated: enrich / v.engine.indicated_efficiency,
+            friction: if visc == hot_visc {
+                d.hot_friction
+            } else {
+                FrictionCurve::new(&v.engine, visc)
+            },
+            fuel_per_indicated: enrich * d.inv_indicated_efficiency,
             idle_rad_s: idle,
         };
-        let out = chain(v, conv, &ctx, &base);
-        let lhv = v.fuel.lhv_j_per_kg;
-        let gps_per_w = 1000.0 / lhv;
+        // The estimate; `fixed` also runs the road-load lanes below.
+        let fixed = FixedChain::new(v, conv, &ctx, &base);
+        let out = fixed.run(wheel_w);
+        let gps_per_w = d.gps_per_w;
         let gps = |o: &ChainOut| o.engine.fuel_w * gps_per_w;
         let fuel_gps = gps(&out);
 
         // Attribution: the fuel each active effect adds, by leaving it out of the same step;
-        // and the fuel with the unmeasured wind band as tail and head wind. The variants are
-        // gathered first and evaluated in one tight loop, so their independent divisions overlap.
-        let drag_at = |rho: f64, wind: f64| drag_w(&v.body, rho, mean_v, wind);
-        const LANES: usize = EFFECT_COUNT + 2;
-        let mut lanes = [(ctx, base); LANES];
-        let mut slot = [usize::MAX; LANES];
+        // and the fuel with the unmeasured wind band as tail and head wind.
+        //
+        // Grade, air density, wind and mass change only the road load, so their lanes are the
+        // same chain at another wheel power: those wheel powers are gathered first and run
+        // through one tight loop of the inlined chain, so their independent divisions overlap.
+        // A/C changes only the accessory load on the crankshaft, after the converter, so its
+        // lane re-runs only the engine. The thermal lanes change the driveline and engine and
+        // run the whole chain.
+        let drag_at = |rho: f64, wind: f64| drag_power_w(d.body.drag_area_m2, rho, mean_v, wind);
+        const WHEEL_LANES: usize = 6;
+        let mut wheel_lane_w = [0.0; WHEEL_LANES];
+        let mut wheel_slot = [usize::MAX; WHEEL_LANES];
         let mut n = 0;
-        for e in Effect::ALL {
-            if !fx.enabled(e) {
-                continue;
+        let mut effect_fuel_gps = [0.0; EFFECT_COUNT];
+        // Each effect's switch is tested directly (not by looping over `Effect::ALL` and
+        // matching), so the step runs only the code of the effects that are on.
+        let mut wheel_lane = |e: Effect, w: f64| {
+            wheel_lane_w[n] = w;
+            wheel_slot[n] = e.index();
+            n += 1;
+        };
+        if fx.grade.enabled {
+            wheel_lane(Effect::Grade, road.flat_total_w(&v.body, &cond));
+        }
+        if fx.air_density.enabled {
+            let w = road.total_with_drag_w(drag_at(STANDARD_DENSITY_KG_M3, wind));
+            wheel_lane(Effect::AirDensity, w);
+        }
+        if fx.wind.enabled {
+            wheel_lane(Effect::Wind, road.total_with_drag_w(drag_at(rho, 0.0)));
+        }
+        if fx.vehicle_mass.enabled {
+            wheel_lane(
+                Effect::VehicleMass,
+                road.total_at_mass_ratio_w(d.nominal_mass_ratio),
+            );
+        }
+        if fx.air_conditioning.enabled && ac_w != 0.0 {
+            let brake_hot = out.converter.pump_power_w + v.accessories.alternator_w;
+            let e = engine(
+                &v.engine,
+                brake_hot,
+                out.engine_speed_rad_s,
+                &base.friction,
+                base.fuel_per_indicated,
+                ctx.pedal_closed,
+            );
+            effect_fuel_gps[Effect::AirConditioning.index()] = fuel_gps - e.fuel_w * gps_per_w;
+        }
+        if fx.engine_thermal.enabled {
+            let xi = ChainInputs {
+                friction: d.hot_friction,
+                fuel_per_indicated: d.inv_indicated_efficiency,
+                idle_rad_s: idle_hot,
+                ..base
+            };
+            if xi != base {
+                effect_fuel_gps[Effect::EngineThermal.index()] =
+                    fuel_gps - gps(&chain(v, conv, &ctx, &xi));
             }
-            let mut xi = base;
+        }
+        if fx.transmission_thermal.enabled {
+            let xi = ChainInputs {
+                trans_oil_c: v.thermal.trans_hot_c,
+                ..base
+            };
             let mut ci = ctx;
-            match e {
-                Effect::Grade => xi.wheel_w = road.flat_total_w(&v.body, &cond),
-                Effect::AirDensity => {
-                    xi.wheel_w = road.total_with_drag_w(drag_at(STANDARD_DENSITY_KG_M3, wind))
-                }
-                Effect::Wind => xi.wheel_w = road.total_with_drag_w(drag_at(rho, 0.0)),
-                Effect::VehicleMass => xi.wheel_w = road.total_at_mass_w(mass_nominal, &cond),
-                Effect::AirConditioning => xi.accessories_w = v.accessories.alternator_w,
-                Effect::EngineThermal => {
-                    xi.visc_factor = hot_visc;
-                    xi.fuel_per_indicated = 1.0 / v.engine.indicated_efficiency;
-                    xi.idle_rad_s = idle_hot;
-                }
-                Effect::TransmissionThermal => {
-                    xi.trans_oil_c = v.thermal.trans_hot_c;
-                    if !(observer && x.gear.is_some()) {
-                        ci = ctx_for(self.shift_hot.gear, 0.0);
-                    } else {
-                        ci.locked = ci.gear > 0 && locked_up(v, ci.gear, mean_v, 0.0);
-                    }
-                }
+            if !(observer && x.gear.is_some()) {
+                ci = ctx_for(self.shift_hot.gear, 0.0);
+            } else {
+                ci.locked = ci.gear > 0 && locked_up(v, ci.gear, mean_v, 0.0);
             }
             if xi != base || ci != ctx {
-                lanes[n] = (ci, xi);
-                slot[n] = e.index();
-                n += 1;
+                effect_fuel_gps[Effect::TransmissionThermal.index()] =
+                    fuel_gps - gps(&chain(v, conv, &ci, &xi));
             }
         }
-        let band = fx.wind.band_kph / 3.6;
+        let band = d.wind_band_mps;
         for w in [-band, band] {
-            lanes[n].1.wheel_w = road.total_with_drag_w(drag_at(rho, wind + w));
+            wheel_lane_w[n] = road.total_with_drag_w(drag_at(rho, wind + w));
             n += 1;
         }
-        let mut lane_gps = [0.0; LANES];
+        let mut lane_gps = [0.0; WHEEL_LANES];
         for k in 0..n {
-            lane_gps[k] = chain(v, conv, &lanes[k].0, &lanes[k].1).engine.fuel_w * gps_per_w;
+            lane_gps[k] = fixed.fuel_w(wheel_lane_w[k]) * gps_per_w;
         }
-        let mut effect_fuel_gps = [0.0; EFFECT_COUNT];
         for k in 0..n - 2 {
-            effect_fuel_gps[slot[k]] = fuel_gps - lane_gps[k];
+            effect_fuel_gps[wheel_slot[k]] = fuel_gps - lane_gps[k];
         }
         let wind_band_gps = (lane_gps[n - 2], lane_gps[n - 1]);
 
@@ -475,7 +619,8 @@ impl Estimator {
             fuel_kg_s: fuel_gps / 1000.0,
             driveline_loss_w: out.gearbox_loss_w + out.converter.loss_w,
         };
-        let (next, rejected) = thermal::step(&v.thermal, &th, &heat, ambient_c, mean_v, dt);
+        let (next, rejected) =
+            thermal::step(&v.thermal, &d.thermal, &th, &heat, ambient_c, mean_v, dt);
         self.thermal = next;
 
         // Totals.
@@ -489,11 +634,11 @@ impl Estimator {
             self.fuel_predicted_matched_g += fuel_gps * dt;
             self.distance_matched_m += ds;
         }
-        let density_g_per_gal = v.fuel.density_kg_per_l * 1000.0 * LITRES_PER_GALLON;
+        // mpg = (distance/(m/mi))/(fuel/(g/gal)), one division.
         let mpg = |dist_m: f64, g: f64| {
-            (g > 0.0 && dist_m > 0.0).then(|| dist_m / METRES_PER_MILE / (g / density_g_per_gal))
+            (g > 0.0 && dist_m > 0.0).then(|| dist_m * d.g_per_gal_per_m_per_mi / g)
         };
-        let pmax = max_power_w(&v.engine, out.engine_speed_rad_s).max(1.0);
+        let pmax = max_power_w(&v.engine, &d.engine, out.engine_speed_rad_s).max(1.0);
         Estimate {
             elapsed_s: self.elapsed_s,
             speed_mps: v1,
@@ -513,7 +658,7 @@ impl Estimator {
             measured_catalyst_c: x.catalyst_c,
             gear_modelled: gear_model,
             gear_measured: x.gear,
-            engine_rpm_modelled: out.converter.pump_speed_rad_s / RAD_S_PER_RPM,
+            engine_rpm_modelled: out.converter.pump_speed_rad_s * RPM_PER_RAD_S,
             engine_rpm_measured: x.engine_rpm,
             locked_up: ctx.locked,
             load_pct: (100.0 * out.brake_w / pmax).clamp(0.0, 100.0),

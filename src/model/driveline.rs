@@ -5,20 +5,60 @@ use crate::model::params::{GearboxEfficiency, ShiftSchedule, Vehicle};
 
 /// rad/s per rpm, 2π/60.
 pub const RAD_S_PER_RPM: f64 = std::f64::consts::PI / 30.0;
+/// rpm per rad/s, 30/π: multiplying by it instead of dividing by [`RAD_S_PER_RPM`] keeps
+/// divisions out of the 100 ms step.
+pub const RPM_PER_RAD_S: f64 = 30.0 / std::f64::consts::PI;
+
+/// Constants of the driveline derived once from the vehicle, so that the 100 ms step divides
+/// by no parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DrivelineConstants {
+    /// i_fd/r (rad/m): speed behind the final drive per unit vehicle speed.
+    final_drive_per_m: f64,
+    /// 1/(θ_hot − θ_cold) (1/K), the transmission oil's cold fraction per kelvin.
+    inv_trans_span: f64,
+}
+
+impl DrivelineConstants {
+    /// The constants of a vehicle's driveline.
+    pub fn new(vehicle: &Vehicle) -> Self {
+        let t = &vehicle.thermal;
+        DrivelineConstants {
+            final_drive_per_m: vehicle.driveline.final_drive_ratio / vehicle.body.wheel_radius_m,
+            inv_trans_span: 1.0 / (t.trans_hot_c - t.trans_cold_c),
+        }
+    }
+}
 
 /// Transmission input (turbine) speed in gear g (1-based), ω_t = v/r · i_fd · i_g (rad/s).
-pub fn turbine_speed_rad_s(vehicle: &Vehicle, speed_mps: f64, gear: u8) -> f64 {
+pub fn turbine_speed_rad_s(
+    vehicle: &Vehicle,
+    k: &DrivelineConstants,
+    speed_mps: f64,
+    gear: u8,
+) -> f64 {
+    in_gear(vehicle, final_drive_speed_rad_s(k, speed_mps), gear)
+}
+
+/// Speed behind the final drive per unit gear ratio, v · i_fd/r (rad/s): the part of ω_t that
+/// does not depend on the gear, computed once when several gears are tried.
+#[inline]
+pub fn final_drive_speed_rad_s(k: &DrivelineConstants, speed_mps: f64) -> f64 {
+    speed_mps.max(0.0) * k.final_drive_per_m
+}
+
+/// ω_t = (v/r · i_fd) · i_g from the speed behind the final drive (rad/s); gears outside the
+/// box are clamped to first and top.
+#[inline]
+fn in_gear(vehicle: &Vehicle, final_drive_rad_s: f64, gear: u8) -> f64 {
     let ratios = &vehicle.driveline.gear_ratios;
     let i = (gear.max(1) as usize).min(ratios.len()) - 1;
-    speed_mps.max(0.0) / vehicle.body.wheel_radius_m
-        * vehicle.driveline.final_drive_ratio
-        * ratios[i]
+    final_drive_rad_s * ratios[i]
 }
 
 /// Fraction of "cold" of the transmission oil, x = clamp((θ_hot − θ)/(θ_hot − θ_cold), 0, 1).
-pub fn trans_cold_fraction(vehicle: &Vehicle, trans_oil_c: f64) -> f64 {
-    let t = &vehicle.thermal;
-    ((t.trans_hot_c - trans_oil_c) / (t.trans_hot_c - t.trans_cold_c)).clamp(0.0, 1.0)
+pub fn trans_cold_fraction(vehicle: &Vehicle, k: &DrivelineConstants, trans_oil_c: f64) -> f64 {
+    ((vehicle.thermal.trans_hot_c - trans_oil_c) * k.inv_trans_span).clamp(0.0, 1.0)
 }
 
 /// Gearbox + transaxle efficiency η = c0 + c_ω·ω_in + c_T·|T_in| + c_g·g + c_θ·θ_oil,
@@ -31,12 +71,27 @@ pub fn gearbox_efficiency(
     gear: u8,
     oil_c: f64,
 ) -> f64 {
-    (g.c0
-        + g.per_rad_s * input_speed_rad_s
-        + g.per_nm * input_torque_nm.abs()
-        + g.per_gear * gear as f64
-        + g.per_c * oil_c)
-        .clamp(g.min, g.max)
+    let rest = gearbox_efficiency_without_torque(g, input_speed_rad_s, gear, oil_c);
+    gearbox_efficiency_at_torque(g, rest, input_torque_nm)
+}
+
+/// The terms of the gearbox efficiency that do not depend on torque,
+/// c0 + c_ω·ω_in + c_g·g + c_θ·θ_oil (-): fixed within one step's lanes at one gear.
+#[inline]
+pub fn gearbox_efficiency_without_torque(
+    g: &GearboxEfficiency,
+    input_speed_rad_s: f64,
+    gear: u8,
+    oil_c: f64,
+) -> f64 {
+    g.c0 + g.per_rad_s * input_speed_rad_s + g.per_gear * gear as f64 + g.per_c * oil_c
+}
+
+/// The gearbox efficiency from its torque-free terms `rest`,
+/// η = clamp(rest + c_T·|T_in|, min, max) (-).
+#[inline]
+pub fn gearbox_efficiency_at_torque(g: &GearboxEfficiency, rest: f64, input_torque_nm: f64) -> f64 {
+    (rest + g.per_nm * input_torque_nm.abs()).clamp(g.min, g.max)
 }
 
 /// Power at the transmission input for a power P_out at the wheels (W), and the loss (W).
@@ -82,9 +137,12 @@ pub fn shift_thresholds_rpm(s: &ShiftSchedule, load: f64, cold: f64) -> (f64, f6
 
 /// Advances the shift schedule by one step. Upshifts go one gear at a time after the dwell
 /// time; downshifts (kick-down) go straight to the highest gear that keeps the engine above
-/// the downshift speed. Below 2 km/h the box is in first.
+/// the downshift speed. Below 2 km/h the box is in first. Inlined: the estimator calls it for
+/// the modelled and the hot schedule each step, with most arguments shared.
+#[inline]
 pub fn shift(
     vehicle: &Vehicle,
+    k: &DrivelineConstants,
     state: ShiftState,
     speed_mps: f64,
     load: f64,
@@ -106,7 +164,8 @@ pub fn shift(
         return next;
     }
     let (up, dn) = shift_thresholds_rpm(&vehicle.shift, load, cold);
-    let rpm = |g: u8| turbine_speed_rad_s(vehicle, speed_mps, g) / RAD_S_PER_RPM;
+    let behind_final_drive = final_drive_speed_rad_s(k, speed_mps);
+    let rpm = |g: u8| in_gear(vehicle, behind_final_drive, g) * RPM_PER_RAD_S;
     if rpm(next.gear) < dn && next.gear > 1 {
         let mut g = next.gear - 1;
         while g > 1 && rpm(g) < dn {

@@ -10,44 +10,109 @@
 //! wheels turn the engine and no fuel flows. Otherwise the engine fires at least against its
 //! own friction, P_ind = P_f + max(P_b, 0), and any surplus overrun power goes to the brakes.
 
+use crate::model::driveline::{RAD_S_PER_RPM, RPM_PER_RAD_S};
 use crate::model::params::Engine;
 
+/// Engine speed in 1000 rpm per rad/s, 30/(1000·π): the FMEP polynomial's speed unit, as a
+/// constant so that no step divides by π.
+pub const KRPM_PER_RAD_S: f64 = 30.0 / std::f64::consts::PI / 1000.0;
+
+/// 1/(4π) (1/rad): a four-stroke cylinder fires once per 4π rad of crank angle, so the
+/// friction power of a mean effective pressure is FMEP·V_d·ω/(4π); a constant so that no step
+/// divides by π.
+const INV_FOUR_PI_PER_RAD: f64 = 0.25 / std::f64::consts::PI;
+
+/// Reciprocals of the engine's constants, derived once from its parameters so that the 100 ms
+/// step divides by no parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EngineConstants {
+    /// 1/(θ_hot + θ2) (1/K), the hot end of the Vogel law.
+    inv_hot_vogel: f64,
+    /// 1/(θ_end − θ_full) (1/K), cold enrichment per kelvin.
+    inv_enrich_span: f64,
+    /// 1/n_rated (1/rpm).
+    inv_max_power_rpm: f64,
+}
+
+impl EngineConstants {
+    /// The constants of engine `e`.
+    pub fn new(e: &Engine) -> Self {
+        EngineConstants {
+            inv_hot_vogel: 1.0 / (e.hot_oil_c + e.vogel_theta2_c),
+            inv_enrich_span: 1.0 / (e.enrich_end_c - e.enrich_full_c),
+            inv_max_power_rpm: 1.0 / e.max_power_rpm,
+        }
+    }
+}
+
 /// Friction-viscosity factor (ν(θ)/ν(θ_hot))^n by the Vogel law (-); θ clamped to ≥ −40 °C.
-pub fn viscosity_factor(e: &Engine, oil_c: f64) -> f64 {
+pub fn viscosity_factor(e: &Engine, k: &EngineConstants, oil_c: f64) -> f64 {
     let t = oil_c.max(-40.0);
-    (e.viscosity_exponent
-        * e.vogel_theta1_c
-        * (1.0 / (t + e.vogel_theta2_c) - 1.0 / (e.hot_oil_c + e.vogel_theta2_c)))
+    (e.viscosity_exponent * e.vogel_theta1_c * (1.0 / (t + e.vogel_theta2_c) - k.inv_hot_vogel))
         .exp()
 }
 
 /// Friction (plus pumping) power at engine speed ω (rad/s) with viscosity factor φ (W).
 #[inline]
 pub fn friction_power_w(e: &Engine, speed_rad_s: f64, visc_factor: f64) -> f64 {
-    let n_krpm = speed_rad_s * 30.0 / std::f64::consts::PI / 1000.0;
+    let n_krpm = speed_rad_s * KRPM_PER_RAD_S;
     let fmep_bar = e.friction_scale
         * ((e.fmep_f0_bar + e.fmep_f1_bar * n_krpm + e.fmep_f2_bar * n_krpm * n_krpm)
             * visc_factor
             + e.pumping_bar);
-    fmep_bar * 1.0e5 * e.displacement_l * 1.0e-3 * speed_rad_s / (4.0 * std::f64::consts::PI)
+    fmep_bar * 1.0e5 * e.displacement_l * 1.0e-3 * speed_rad_s * INV_FOUR_PI_PER_RAD
+}
+
+/// Friction (plus pumping) power of [`friction_power_w`] at one viscosity factor φ, multiplied
+/// out as a cubic in engine speed so that the lanes of a step evaluate it in five operations:
+/// P_f(ω) = ω·(a₀ + ω·(a₁ + ω·a₂)) (W), with K = 10⁵·V_d·10⁻³/(4π) (J/(rad·bar)),
+/// N = 30/(1000·π) (krpm per rad/s), a₀ = K·s·(f0·φ + p_pump), a₁ = K·s·f1·φ·N and
+/// a₂ = K·s·f2·φ·N².
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrictionCurve {
+    /// a₀ (W/(rad/s)).
+    a0: f64,
+    /// a₁ (W/(rad/s)²).
+    a1: f64,
+    /// a₂ (W/(rad/s)³).
+    a2: f64,
+}
+
+impl FrictionCurve {
+    /// The curve of engine `e` at viscosity factor φ (-).
+    pub fn new(e: &Engine, visc_factor: f64) -> Self {
+        let k = 1.0e5 * e.displacement_l * 1.0e-3 * INV_FOUR_PI_PER_RAD * e.friction_scale;
+        FrictionCurve {
+            a0: k * (e.fmep_f0_bar * visc_factor + e.pumping_bar),
+            a1: k * e.fmep_f1_bar * visc_factor * KRPM_PER_RAD_S,
+            a2: k * e.fmep_f2_bar * visc_factor * KRPM_PER_RAD_S * KRPM_PER_RAD_S,
+        }
+    }
+
+    /// P_f(ω) = ω·(a₀ + ω·(a₁ + ω·a₂)) (W) at engine speed ω (rad/s).
+    #[inline]
+    pub fn power_w(&self, speed_rad_s: f64) -> f64 {
+        speed_rad_s * (self.a0 + speed_rad_s * (self.a1 + speed_rad_s * self.a2))
+    }
 }
 
 /// Enrichment multiplier 1 + e_cat·x_cat + e_cold·x_cold (-), with
 /// x_cat = clamp((θ_lo − θ_cat)/100 K, 0, 1) and
 /// x_cold = clamp((θ_end − θ_cool)/(θ_end − θ_full), 0, 1).
-pub fn enrichment(e: &Engine, coolant_c: f64, catalyst_c: f64) -> f64 {
-    1.0 + e.enrich_catalyst * ((e.catalyst_lightoff_c - catalyst_c) / 100.0).clamp(0.0, 1.0)
-        + e.enrich_cold * cold_fraction(e, coolant_c)
+pub fn enrichment(e: &Engine, k: &EngineConstants, coolant_c: f64, catalyst_c: f64) -> f64 {
+    1.0 + e.enrich_catalyst * ((e.catalyst_lightoff_c - catalyst_c) * 0.01).clamp(0.0, 1.0)
+        + e.enrich_cold * cold_fraction(e, k, coolant_c)
 }
 
-/// How cold the coolant is for enrichment and fast idle, 0 (warm) to 1 (fully cold).
-pub fn cold_fraction(e: &Engine, coolant_c: f64) -> f64 {
-    ((e.enrich_end_c - coolant_c) / (e.enrich_end_c - e.enrich_full_c)).clamp(0.0, 1.0)
+/// How cold the coolant is for enrichment and fast idle, 0 (warm) to 1 (fully cold),
+/// x_cold = clamp((θ_end − θ_cool)/(θ_end − θ_full), 0, 1).
+pub fn cold_fraction(e: &Engine, k: &EngineConstants, coolant_c: f64) -> f64 {
+    ((e.enrich_end_c - coolant_c) * k.inv_enrich_span).clamp(0.0, 1.0)
 }
 
 /// Idle speed with fast idle on a cold engine, ω_idle = (n_idle + n_fast·x_cold)·2π/60 (rad/s).
 pub fn idle_speed_rad_s(e: &Engine, cold: f64) -> f64 {
-    (e.idle_rpm + e.fast_idle_rpm * cold) * std::f64::consts::PI / 30.0
+    (e.idle_rpm + e.fast_idle_rpm * cold) * RAD_S_PER_RPM
 }
 
 /// Engine power flows of one step (W).
@@ -63,21 +128,20 @@ pub struct EngineOut {
     pub fuel_w: f64,
 }
 
-/// Engine on one step: brake power demand P_b (W) at speed ω (rad/s); `fuel_per_indicated` is
-/// enrich/η_i, computed once per step.
+/// Engine on one step: brake power demand P_b (W) at speed ω (rad/s), with the friction curve
+/// of this step's oil viscosity; `fuel_per_indicated` is enrich/η_i, computed once per step.
 #[inline]
 pub fn engine(
     e: &Engine,
     brake_power_w: f64,
     speed_rad_s: f64,
-    visc_factor: f64,
+    friction: &FrictionCurve,
     fuel_per_indicated: f64,
     pedal_closed: bool,
 ) -> EngineOut {
-    let friction_w = friction_power_w(e, speed_rad_s, visc_factor);
-    let cut = pedal_closed
-        && brake_power_w < 0.0
-        && speed_rad_s * 30.0 / std::f64::consts::PI >= e.fuel_cutoff_rpm;
+    let friction_w = friction.power_w(speed_rad_s);
+    let cut =
+        pedal_closed && brake_power_w < 0.0 && speed_rad_s * RPM_PER_RAD_S >= e.fuel_cutoff_rpm;
     let indicated_w = if cut {
         (brake_power_w + friction_w).max(0.0)
     } else {
@@ -94,9 +158,42 @@ pub fn engine(
 /// Maximum brake power at engine speed ω (W): a parabola through the rated point, capped by
 /// peak torque, P_max(n) = min(T_max·ω, P_rated·(n/n_rated)·(2 − n/n_rated)·c), a smooth
 /// full-load curve good enough for the driver's limit and the load fraction.
-pub fn max_power_w(e: &Engine, speed_rad_s: f64) -> f64 {
-    let n = speed_rad_s * 30.0 / std::f64::consts::PI;
-    let x = (n / e.max_power_rpm).clamp(0.0, 1.2);
+pub fn max_power_w(e: &Engine, k: &EngineConstants, speed_rad_s: f64) -> f64 {
+    let n = speed_rad_s * RPM_PER_RAD_S;
+    let x = (n * k.inv_max_power_rpm).clamp(0.0, 1.2);
     let curve = e.max_power_kw * 1000.0 * x * (2.0 - x);
     curve.min(e.max_torque_nm * speed_rad_s).max(0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fusion_engine() -> Engine {
+        crate::model::Vehicle::from_toml(
+            include_str!("../../config/vehicles/ford-fusion-2011.toml"),
+            "fusion",
+        )
+        .unwrap()
+        .engine
+    }
+
+    /// The multiplied-out cubic is the FMEP law it was derived from, to rounding, over the
+    /// engine's speed range and from hot to very cold oil.
+    #[test]
+    fn friction_curve_is_the_fmep_law() {
+        let e = fusion_engine();
+        for visc in [1.0, 1.7, 4.0, 12.0] {
+            let curve = FrictionCurve::new(&e, visc);
+            for rpm in [0.0, 600.0, 800.0, 1500.0, 3000.0, 6500.0] {
+                let w = rpm * RAD_S_PER_RPM;
+                let law = friction_power_w(&e, w, visc);
+                let cubic = curve.power_w(w);
+                assert!(
+                    (cubic - law).abs() <= 1e-12 * law.abs().max(1.0),
+                    "φ {visc}, {rpm} rpm: law {law}, cubic {cubic}"
+                );
+            }
+        }
+    }
 }

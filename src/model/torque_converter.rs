@@ -33,10 +33,10 @@ pub struct Converter {
     b: f64,
     /// 1/(2·TR_s).
     inv_2a: f64,
-    /// K² ((rad/s)²/(N·m)).
-    k2: f64,
     /// 1/K².
     inv_k2: f64,
+    /// 4·TR_s·K², the constant of the capacity quadratic's discriminant.
+    four_a_k2: f64,
     /// SR_c and 1/SR_c.
     coupling: f64,
     inv_coupling: f64,
@@ -52,8 +52,8 @@ impl Converter {
             a,
             b: (a - 1.0) / tc.coupling_speed_ratio,
             inv_2a: 0.5 / a,
-            k2: tc.k_factor * tc.k_factor,
             inv_k2: 1.0 / (tc.k_factor * tc.k_factor),
+            four_a_k2: 4.0 * a * (tc.k_factor * tc.k_factor),
             coupling: tc.coupling_speed_ratio,
             inv_coupling: 1.0 / tc.coupling_speed_ratio,
             overrun: tc.overrun_speed_ratio,
@@ -66,6 +66,22 @@ impl Converter {
             self.a - self.b * sr
         } else {
             1.0
+        }
+    }
+
+    /// Pump torque T_p = T_t/TR(ω_t/ω_p) (N·m) for turbine torque T_t at speeds ω_t, ω_p
+    /// (rad/s), given which bound set ω_p, so that the common cases need no division:
+    /// - capacity bound, ω_p = ω_cap: ω_p² = K²·T_t/TR by construction, so T_p = ω_p²/K²;
+    /// - coupling bound, ω_p = ω_t/SR_c: SR = SR_c, TR = 1, so T_p = T_t;
+    /// - idle bound: TR = TR_s − (TR_s − 1)·SR/SR_c with SR = ω_t/ω_p as written.
+    #[inline]
+    fn pump_torque_nm(&self, tt: f64, wt: f64, wp: f64, w_capacity: f64, w_coupling: f64) -> f64 {
+        if wp == w_capacity {
+            wp * wp * self.inv_k2
+        } else if wp == w_coupling {
+            tt
+        } else {
+            tt / self.torque_ratio(wt / wp)
         }
     }
 
@@ -95,10 +111,10 @@ impl Converter {
             // its capacity, ω_p² = K²·T_t/TR. Together: a·ω_p² − b·ω_t·ω_p − K²·T_t = 0, solved
             // in closed form (no iteration in the 100 ms step).
             let bw = self.b * wt;
-            let w_capacity = (bw + (bw * bw + 4.0 * self.a * self.k2 * tt).sqrt()) * self.inv_2a;
+            let w_capacity = (bw + (bw * bw + self.four_a_k2 * tt).sqrt()) * self.inv_2a;
             let w_coupling = wt * self.inv_coupling;
             let wp = w_capacity.max(w_coupling).max(idle_rad_s);
-            let tp = tt / self.torque_ratio(wt / wp);
+            let tp = self.pump_torque_nm(tt, wt, wp, w_capacity, w_coupling);
             let pump = tp * wp;
             return ConverterOut {
                 pump_speed_rad_s: wp,
