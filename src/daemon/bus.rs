@@ -8,10 +8,10 @@
 //! with exponential back-off and opens it again, for as long as the daemon runs.
 
 use std::sync::{Arc, Mutex, PoisonError};
-use std::time::Duration;
 
 use tokio::sync::mpsc;
 
+pub use crate::backoff::Backoff;
 use crate::can::frame::CanFrame;
 use crate::daemon::health::{inc, BusHealth};
 use crate::daemon::shutdown::Shutdown;
@@ -34,37 +34,6 @@ pub enum FrameSource {
     SocketCan,
     /// An in-process channel (tests, benchmarks): the whole pipeline without CAN hardware.
     Channel(mpsc::Receiver<BusEvent>),
-}
-
-/// Exponential back-off between attempts to open a failed interface.
-#[derive(Debug, Clone, Copy)]
-pub struct Backoff {
-    min: Duration,
-    max: Duration,
-    next: Duration,
-}
-
-impl Backoff {
-    /// Starts at `min`, doubles up to `max`.
-    pub fn new(min: Duration, max: Duration) -> Self {
-        Backoff {
-            min,
-            max,
-            next: min,
-        }
-    }
-
-    /// The delay to wait now; the next one is twice as long, up to the maximum.
-    pub fn next_delay(&mut self) -> Duration {
-        let d = self.next;
-        self.next = (self.next * 2).min(self.max);
-        d
-    }
-
-    /// Back to the shortest delay (after the interface delivered frames again).
-    pub fn reset(&mut self) {
-        self.next = self.min;
-    }
 }
 
 /// One bus's reader.
@@ -229,7 +198,7 @@ impl BusTask {
                     self.health
                         .up
                         .store(false, std::sync::atomic::Ordering::Relaxed);
-                    let d = self.backoff.next;
+                    let d = self.backoff.upcoming();
                     tracing::warn!(bus = self.name(), interface = self.interface(), error = why, retry_in = ?d, "read failed; reopening");
                     if !self.wait_backoff().await {
                         return;
@@ -294,7 +263,7 @@ impl BusTask {
                                 self.health
                                     .up
                                     .store(false, std::sync::atomic::Ordering::Relaxed);
-                                tracing::warn!(bus = self.name(), interface = iface.as_str(), error = %e, retry_in = ?self.backoff.next, "read failed; reopening");
+                                tracing::warn!(bus = self.name(), interface = iface.as_str(), error = %e, retry_in = ?self.backoff.upcoming(), "read failed; reopening");
                                 break;
                             }
                         }
@@ -306,8 +275,8 @@ impl BusTask {
                         .up
                         .store(false, std::sync::atomic::Ordering::Relaxed);
                     // Log the first failure and then only as the delay grows, not every retry.
-                    if attempts == 0 || self.backoff.next < self.backoff.max {
-                        tracing::warn!(bus = self.name(), interface = iface.as_str(), error = %e, retry_in = ?self.backoff.next, "cannot open the interface");
+                    if attempts == 0 || !self.backoff.at_max() {
+                        tracing::warn!(bus = self.name(), interface = iface.as_str(), error = %e, retry_in = ?self.backoff.upcoming(), "cannot open the interface");
                     }
                 }
             }
@@ -400,15 +369,6 @@ pub fn to_socketcan(f: &CanFrame) -> Option<socketcan::CanAnyFrame> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn backoff_doubles_to_the_cap_and_resets() {
-        let mut b = Backoff::new(Duration::from_millis(100), Duration::from_secs(5));
-        let d: Vec<u128> = (0..8).map(|_| b.next_delay().as_millis()).collect();
-        assert_eq!(d, vec![100, 200, 400, 800, 1600, 3200, 5000, 5000]);
-        b.reset();
-        assert_eq!(b.next_delay().as_millis(), 100);
-    }
 
     #[test]
     fn frames_convert_both_ways() {

@@ -182,26 +182,9 @@ impl Store {
 }
 
 impl Snapshot {
-    /// The estimator's inputs, converted from canonical units as the offline resampler does.
+    /// The estimator's inputs, through the offline resampler's conversion.
     pub fn inputs(&self) -> Inputs {
-        let get = |c: Channel| self.values[c.index()];
-        Inputs {
-            speed_mps: get(Channel::Speed).unwrap_or(0.0).max(0.0) / 3.6,
-            engine_rpm: get(Channel::EngineRpm),
-            pedal_pct: get(Channel::Pedal),
-            gear: get(Channel::Gear).map(|g| g.round().clamp(0.0, 12.0) as u8),
-            engine_torque_nm: get(Channel::EngineTorque),
-            coolant_c: get(Channel::Coolant),
-            oil_c: get(Channel::Oil),
-            trans_oil_c: get(Channel::TransOil),
-            catalyst_c: get(Channel::Catalyst),
-            ambient_c: get(Channel::Ambient),
-            baro_pa: get(Channel::Baro).map(|k| k * 1000.0),
-            elevation_m: get(Channel::Elevation),
-            grade: get(Channel::Grade).map(|g| g / 100.0),
-            ac_on: get(Channel::AcOn).map(|a| a >= 0.5),
-            fuel_gps: get(Channel::FuelRate),
-        }
+        crate::signals::trace::inputs_from_canonical(&self.values)
     }
 
     /// Names of the stale inputs.

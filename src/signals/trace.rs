@@ -145,29 +145,36 @@ impl Iterator for Ticks<'_> {
             };
             vals[i] = Some(v);
         }
-        let get = |c: Channel| vals[c.index()];
-        let inputs = Inputs {
-            speed_mps: get(Channel::Speed).unwrap_or(0.0).max(0.0) / 3.6,
-            engine_rpm: get(Channel::EngineRpm),
-            pedal_pct: get(Channel::Pedal),
-            gear: get(Channel::Gear).map(|g| g.round().clamp(0.0, 12.0) as u8),
-            engine_torque_nm: get(Channel::EngineTorque),
-            coolant_c: get(Channel::Coolant),
-            oil_c: get(Channel::Oil),
-            trans_oil_c: get(Channel::TransOil),
-            catalyst_c: get(Channel::Catalyst),
-            ambient_c: get(Channel::Ambient),
-            baro_pa: get(Channel::Baro).map(|k| k * 1000.0),
-            elevation_m: get(Channel::Elevation),
-            grade: get(Channel::Grade).map(|g| g / 100.0),
-            ac_on: get(Channel::AcOn).map(|a| a >= 0.5),
-            fuel_gps: get(Channel::FuelRate),
-        };
+        let inputs = inputs_from_canonical(&vals);
         Some(Tick {
             time_s: t,
             inputs,
             ages_s,
         })
+    }
+}
+
+/// The estimator's inputs from values in the canonical units of the channels (km/h, %, kPa,
+/// % grade, 0/1): the one conversion both the offline resampler and the daemon's store use,
+/// so live and replay feed the model the same numbers.
+pub fn inputs_from_canonical(vals: &[Option<f64>; CHANNEL_COUNT]) -> Inputs {
+    let get = |c: Channel| vals[c.index()];
+    Inputs {
+        speed_mps: get(Channel::Speed).unwrap_or(0.0).max(0.0) / 3.6,
+        engine_rpm: get(Channel::EngineRpm),
+        pedal_pct: get(Channel::Pedal),
+        gear: get(Channel::Gear).map(|g| g.round().clamp(0.0, 12.0) as u8),
+        engine_torque_nm: get(Channel::EngineTorque),
+        coolant_c: get(Channel::Coolant),
+        oil_c: get(Channel::Oil),
+        trans_oil_c: get(Channel::TransOil),
+        catalyst_c: get(Channel::Catalyst),
+        ambient_c: get(Channel::Ambient),
+        baro_pa: get(Channel::Baro).map(|k| k * 1000.0),
+        elevation_m: get(Channel::Elevation),
+        grade: get(Channel::Grade).map(|g| g / 100.0),
+        ac_on: get(Channel::AcOn).map(|a| a >= 0.5),
+        fuel_gps: get(Channel::FuelRate),
     }
 }
 

@@ -12,6 +12,7 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+pub use crate::backoff::Backoff;
 use crate::model::Vehicle;
 use crate::replay::{replay_trace, ReplayOptions};
 use crate::signals::Trace;
@@ -81,38 +82,6 @@ impl Control {
             }
             std::thread::sleep((end - now).min(POLL));
         }
-    }
-}
-
-/// Reconnection delays: doubling from `min` to `max`, so a restarting daemon is found again
-/// within a second or two and an absent one costs nothing.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Backoff {
-    min: Duration,
-    max: Duration,
-    next: Duration,
-}
-
-impl Backoff {
-    /// Delays from `min` doubling up to `max`.
-    pub fn new(min: Duration, max: Duration) -> Self {
-        Backoff {
-            min,
-            max,
-            next: min,
-        }
-    }
-
-    /// The delay before the next attempt (and doubles the one after).
-    pub fn next_delay(&mut self) -> Duration {
-        let d = self.next;
-        self.next = (self.next * 2).min(self.max);
-        d
-    }
-
-    /// Back to the shortest delay, after a link that delivered data.
-    pub fn reset(&mut self) {
-        self.next = self.min;
     }
 }
 
@@ -541,15 +510,6 @@ mod tests {
         assert_eq!(evs.len(), 2, "{evs:?}");
         assert!(matches!(&evs[0], SourceEvent::Malformed(m) if m.contains("longer")));
         assert!(is_sample(2.0)(&evs[1]));
-    }
-
-    #[test]
-    fn backoff_doubles_to_its_ceiling_and_resets() {
-        let mut b = Backoff::new(Duration::from_millis(250), Duration::from_secs(1));
-        let ms: Vec<_> = (0..4).map(|_| b.next_delay().as_millis()).collect();
-        assert_eq!(ms, [250, 500, 1000, 1000]);
-        b.reset();
-        assert_eq!(b.next_delay().as_millis(), 250);
     }
 
     #[test]
