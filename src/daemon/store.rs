@@ -15,6 +15,7 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use crate::estimator::Inputs;
 use crate::signals::can_map::{Sample, MAX_SOURCES};
+use crate::signals::stuck::StuckClock;
 use crate::signals::{Channel, CHANNEL_COUNT};
 
 /// Monotonic time since the daemon started, and the Unix time of that start.
@@ -53,20 +54,13 @@ impl Clock {
     }
 }
 
-/// Below this vehicle speed (km/h) the vehicle stands still, for the stuck check.
-const STANDSTILL_KPH: f64 = 0.5;
-
 /// Latest values per input and source.
 #[derive(Debug, Clone)]
 pub struct Store {
     latest: [[Option<(f64, f64)>; MAX_SOURCES]; CHANNEL_COUNT],
-    /// When each source's value last changed (s), for the stuck check.
-    changed_at: [[f64; MAX_SOURCES]; CHANNEL_COUNT],
     stale_after_s: [f64; CHANNEL_COUNT],
-    stuck_after_s: [f64; CHANNEL_COUNT],
-    /// Last time the vehicle stood still (s): an idle governor may hold engine speed, torque
-    /// and fuel rate to the bit at a standstill, so the stuck clock only runs while moving.
-    last_standstill_s: f64,
+    /// The stuck rule ([`StuckClock`], shared with offline replay).
+    stuck: StuckClock,
     configured: [bool; CHANNEL_COUNT],
     /// Samples taken.
     pub samples: u64,
@@ -98,10 +92,8 @@ impl Store {
     ) -> Self {
         Store {
             latest: [[None; MAX_SOURCES]; CHANNEL_COUNT],
-            changed_at: [[0.0; MAX_SOURCES]; CHANNEL_COUNT],
             stale_after_s,
-            stuck_after_s,
-            last_standstill_s: f64::NEG_INFINITY,
+            stuck: StuckClock::new(stuck_after_s),
             configured,
             samples: 0,
         }
@@ -110,26 +102,12 @@ impl Store {
     /// Takes one sample (the newest wins per source).
     #[inline]
     pub fn put(&mut self, s: Sample) {
-        let c = s.channel.index();
-        if s.channel == Channel::Speed && s.value.abs() < STANDSTILL_KPH {
-            self.last_standstill_s = self.last_standstill_s.max(s.t_s);
-        }
+        self.stuck.note_standstill(&s);
         let p = usize::from(s.priority).min(MAX_SOURCES - 1);
-        let slot = &mut self.latest[c][p];
-        match *slot {
-            Some((t, v)) if s.t_s >= t => {
-                // Bit-for-bit equality on purpose: a live sensor's value moves by at least one
-                // DBC step now and then; a frozen one repeats the same bits.
-                if v.to_bits() != s.value.to_bits() {
-                    self.changed_at[c][p] = s.t_s;
-                }
-                *slot = Some((s.t_s, s.value));
-            }
-            Some(_) => {}
-            None => {
-                self.changed_at[c][p] = s.t_s;
-                *slot = Some((s.t_s, s.value));
-            }
+        let slot = &mut self.latest[s.channel.index()][p];
+        if slot.is_none_or(|(t, _)| s.t_s >= t) {
+            *slot = Some((s.t_s, s.value));
+            self.stuck.note_value(&s);
         }
         self.samples += 1;
     }
@@ -146,7 +124,6 @@ impl Store {
         for ch in Channel::ALL {
             let i = ch.index();
             let limit = self.stale_after_s[i];
-            let stuck_limit = self.stuck_after_s[i];
             let mut freshest: Option<f64> = None;
             let mut stuck = false;
             for (p, slot) in self.latest[i].iter().enumerate() {
@@ -156,8 +133,7 @@ impl Store {
                 if age > limit {
                     continue;
                 }
-                let unchanged_since = self.changed_at[i][p].max(self.last_standstill_s);
-                if stuck_limit > 0.0 && v != 0.0 && now_s - unchanged_since > stuck_limit {
+                if self.stuck.is_stuck(ch, p, v, now_s) {
                     stuck = true;
                     continue;
                 }

@@ -53,6 +53,7 @@ use crate::can::{CandumpReader, Dbc, FrameProblem, InterfaceId, SignalValue};
 use crate::model::params::Fuel;
 use crate::signals::channel::{Channel, CHANNEL_COUNT};
 use crate::signals::flow_meter::{FlowMeter, MeterParams, MeterReading, RateSource, TotalStep};
+use crate::signals::stuck::StuckClock;
 use crate::signals::trace::{default_stale_after_s, Trace};
 
 /// Most sources one input may list (priorities are small numbers).
@@ -1404,13 +1405,10 @@ pub struct TraceBuilder {
     pub trace: Trace,
     last_t: [[f64; MAX_SOURCES]; CHANNEL_COUNT],
     stale_after_s: [f64; CHANNEL_COUNT],
-    /// The daemon's stuck rule ([`crate::daemon::store`]), so live and replay agree: per
-    /// source the last value and when it last changed, the last standstill, the limits.
-    last_v: [[f64; MAX_SOURCES]; CHANNEL_COUNT],
-    changed_at: [[f64; MAX_SOURCES]; CHANNEL_COUNT],
+    /// The stuck rule ([`StuckClock`], shared with the daemon's store), and which sources are
+    /// stuck now (to count each episode once).
+    stuck_clock: StuckClock,
     stuck: [[bool; MAX_SOURCES]; CHANNEL_COUNT],
-    last_standstill_s: f64,
-    stuck_after_s: [f64; CHANNEL_COUNT],
     /// Times a source went stuck.
     pub stuck_events: u64,
 }
@@ -1422,11 +1420,8 @@ impl TraceBuilder {
             trace: Trace::new(origin),
             last_t: [[f64::NEG_INFINITY; MAX_SOURCES]; CHANNEL_COUNT],
             stale_after_s,
-            last_v: [[f64::NAN; MAX_SOURCES]; CHANNEL_COUNT],
-            changed_at: [[f64::NEG_INFINITY; MAX_SOURCES]; CHANNEL_COUNT],
+            stuck_clock: StuckClock::new([0.0; CHANNEL_COUNT]),
             stuck: [[false; MAX_SOURCES]; CHANNEL_COUNT],
-            last_standstill_s: f64::NEG_INFINITY,
-            stuck_after_s: [0.0; CHANNEL_COUNT],
             stuck_events: 0,
         }
     }
@@ -1434,7 +1429,7 @@ impl TraceBuilder {
     /// With the map's stuck limits (s; 0 = not checked): a non-zero value unchanged to the bit
     /// for longer than its limit while the vehicle moves is dropped, as the daemon drops it.
     pub fn with_stuck(mut self, stuck_after_s: [f64; CHANNEL_COUNT]) -> Self {
-        self.stuck_after_s = stuck_after_s;
+        self.stuck_clock = StuckClock::new(stuck_after_s);
         self
     }
 
@@ -1444,17 +1439,10 @@ impl TraceBuilder {
     pub fn push(&mut self, s: Sample) -> Option<Channel> {
         let i = s.channel.index();
         let p = usize::from(s.priority).min(MAX_SOURCES - 1);
-        if s.channel == Channel::Speed && s.value.abs() < 0.5 {
-            self.last_standstill_s = self.last_standstill_s.max(s.t_s);
-        }
-        let limit_stuck = self.stuck_after_s[i];
-        if limit_stuck > 0.0 {
-            if self.last_v[i][p].to_bits() != s.value.to_bits() {
-                self.last_v[i][p] = s.value;
-                self.changed_at[i][p] = s.t_s;
-            }
-            let since = self.changed_at[i][p].max(self.last_standstill_s);
-            let now_stuck = s.value != 0.0 && s.t_s - since > limit_stuck;
+        self.stuck_clock.note_standstill(&s);
+        if self.stuck_clock.checks(s.channel) {
+            self.stuck_clock.note_value(&s);
+            let now_stuck = self.stuck_clock.is_stuck(s.channel, p, s.value, s.t_s);
             let went_stuck = now_stuck && !self.stuck[i][p];
             self.stuck_events += u64::from(went_stuck);
             self.stuck[i][p] = now_stuck;
