@@ -245,26 +245,41 @@ fn cli_simulate_log_and_replay_it() {
     }
 }
 
-/// A logger whose clock steps (forwards an hour, later back ten minutes) mid-log: the steps
-/// are counted and named by line, the gaps removed, and the trip's estimate is the one of the
-/// log without them.
-#[test]
-fn clock_steps_in_a_log_are_counted_and_removed() {
+/// A hot HWFET of the default vehicle, and that vehicle.
+fn hot_hwfet() -> (fueltwin::model::Vehicle, Vec<fueltwin::sim::SimRecord>) {
     let v = resolve::vehicle(None).unwrap();
     let mut sc = Scenario::new(Cycle::named("hwfet").unwrap());
     sc.start_c = Some(85.0);
     let r = simulate(&v, &sc);
-    let cfg = Config::builtin(Some(&v)).unwrap();
+    (v, r.records)
+}
+
+/// `recs` as a candump log through the built-in map of `cfg`.
+fn log_of(
+    recs: &[fueltwin::sim::SimRecord],
+    cfg: &Config,
+    v: &fueltwin::model::Vehicle,
+) -> Vec<u8> {
     let mut log = Vec::new();
     write_candump(
-        &r.records,
+        recs,
         &cfg.map,
         &v.fuel,
         &CandumpOptions::default(),
         &mut log,
     )
     .unwrap();
-    let text = String::from_utf8(log).unwrap();
+    log
+}
+
+/// A logger whose clock steps (forwards an hour, later back ten minutes) mid-log: the steps
+/// are counted and named by line, the gaps removed, and the trip's estimate is the one of the
+/// log without them.
+#[test]
+fn clock_steps_in_a_log_are_counted_and_removed() {
+    let (v, records) = hot_hwfet();
+    let cfg = Config::builtin(Some(&v)).unwrap();
+    let text = String::from_utf8(log_of(&records, &cfg, &v)).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     let (a, b) = (lines.len() / 3, 2 * lines.len() / 3);
     // "(1700000123.456789) can0 ..." with the seconds shifted by `by`.
@@ -314,35 +329,20 @@ fn clock_steps_in_a_log_are_counted_and_removed() {
 }
 
 /// A gateway that freezes engine speed mid-drive: the offline replay applies the daemon's stuck
-/// rule (30 s unchanged while moving), names the line, and the model supplies engine speed from
-/// then on, so the estimate is the one of a log without engine speed there.
+/// rule (30 s unchanged while moving), names the line, and leaves engine speed out of the trace
+/// from then on (the model supplies it).
 #[test]
 fn a_frozen_engine_speed_is_stuck_offline_too() {
-    let v = resolve::vehicle(None).unwrap();
-    let mut sc = Scenario::new(Cycle::named("hwfet").unwrap());
-    sc.start_c = Some(85.0);
-    let r = simulate(&v, &sc);
-    let mut frozen = r.records.clone();
+    let (v, records) = hot_hwfet();
+    let mut frozen = records.clone();
     let from = frozen.len() / 3;
     let held = frozen[from].engine_rpm;
     for x in &mut frozen[from..] {
         x.engine_rpm = held;
     }
     let cfg = Config::builtin(Some(&v)).unwrap();
-    let log_of = |recs: &[fueltwin::sim::SimRecord]| {
-        let mut log = Vec::new();
-        write_candump(
-            recs,
-            &cfg.map,
-            &v.fuel,
-            &CandumpOptions::default(),
-            &mut log,
-        )
-        .unwrap();
-        log
-    };
     let map = Arc::clone(&cfg.map);
-    let (t, st) = read_candump(log_of(&frozen).as_slice(), "frozen.log", &map);
+    let (t, st) = read_candump(log_of(&frozen, &cfg, &v).as_slice(), "frozen.log", &map);
     assert_eq!(st.stuck_events, 1, "{:?}", t.warnings);
     let w = t
         .warnings
@@ -361,6 +361,6 @@ fn a_frozen_engine_speed_is_stuck_offline_too() {
         .count();
     println!("freeze at {t_freeze:.1} s; engine speed samples before {before}, in the stuck span {in_gap}");
     assert!(before > 1000 && in_gap == 0, "{before} {in_gap}");
-    let (_, st_plain) = read_candump(log_of(&r.records).as_slice(), "plain.log", &map);
+    let (_, st_plain) = read_candump(log_of(&records, &cfg, &v).as_slice(), "plain.log", &map);
     assert_eq!(st_plain.stuck_events, 0);
 }
