@@ -1805,6 +1805,36 @@ dbc = "dbc/instrumentation.dbc"
         assert_eq!(e.key, "inputs.sped_kph", "{e}");
     }
 
+    /// A signal jumping out of its input's physical range (vehicle speed at the raw maximum,
+    /// 655.35 km/h) is rejected and counted; the good values around it are kept.
+    #[test]
+    fn a_value_out_of_range_is_rejected_and_counted() {
+        let map = Arc::new(
+            build(&format!(
+                "{BUSES}\n[inputs.speed_kph]\nsources = [{{ bus = \"vehicle\", signal = \"Veh_V_ActlEng\" }}]\n"
+            ))
+            .unwrap(),
+        );
+        let mut veh = BusDecoder::new(Arc::clone(&map), 0);
+        let m = map.buses[0]
+            .dbc
+            .message_by_name("EngVehicleSpThrottle_CG1")
+            .unwrap();
+        let frame = |kph: f64| {
+            let mut d = [0u8; 8];
+            m.encode_named(&[("Veh_V_ActlEng", kph)], &mut d).unwrap();
+            m.to_frame(&d).unwrap()
+        };
+        let mut b = TraceBuilder::new("x", map.stale_after_s);
+        for (t, kph) in [(0.0, 50.0), (0.1, 655.35), (0.2, 50.5)] {
+            veh.on_frame(t, &frame(kph), |s| {
+                b.push(s);
+            });
+        }
+        assert_eq!(veh.counters.out_of_range, 1);
+        assert_eq!(b.trace.series(Channel::Speed), &[(0.0, 50.0), (0.2, 50.5)]);
+    }
+
     #[test]
     fn priorities_and_units() {
         let map = Arc::new(
