@@ -51,7 +51,7 @@ fn bench(c: &mut Criterion) {
             || Estimator::new(&v, EstimatorConfig::default()),
             |est| {
                 for x in &xs {
-                    black_box(est.step(black_box(x), 0.1));
+                    black_box(&est.step(black_box(x), 0.1));
                 }
             },
             BatchSize::SmallInput,
@@ -64,7 +64,7 @@ fn bench(c: &mut Criterion) {
             || Estimator::new(&base, EstimatorConfig::default()),
             |est| {
                 for x in &xs {
-                    black_box(est.step(black_box(x), 0.1));
+                    black_box(&est.step(black_box(x), 0.1));
                 }
             },
             BatchSize::SmallInput,

@@ -12,8 +12,8 @@ use crate::model::driveline::{
     RAD_S_PER_RPM, RPM_PER_RAD_S,
 };
 use crate::model::engine::{
-    cold_fraction, engine, enrichment, idle_speed_rad_s, max_power_w, viscosity_factor,
-    EngineConstants, FrictionCurve,
+    cold_fraction, engine, enrichment, idle_speed_rad_s, max_power_w, EngineConstants,
+    FrictionCurve, ViscosityTracker,
 };
 use crate::model::powertrain::{chain, ChainContext, ChainInputs, ChainOut, FixedChain};
 use crate::model::road_load::{
@@ -236,9 +236,9 @@ pub struct Estimator {
     converter: Converter,
     derived: Derived,
     density_memo: Option<DensityMemo>,
-    /// The oil temperature of the last viscosity factor and the factor (°C, -): the Vogel law
-    /// needs an exponential, and a measured oil temperature holds still between its updates.
-    visc_memo: Option<(f64, f64)>,
+    /// The viscosity factor followed from step to step (the Vogel law's exponential is
+    /// computed only now and then); `None` until the engine-thermal effect first needs it.
+    viscosity: Option<ViscosityTracker>,
     config: EstimatorConfig,
     started: bool,
     prev_speed_mps: f64,
@@ -263,7 +263,7 @@ impl Estimator {
             converter: Converter::new(&vehicle.torque_converter),
             derived: Derived::new(vehicle),
             density_memo: None,
-            visc_memo: None,
+            viscosity: None,
             config,
             started: false,
             prev_speed_mps: 0.0,
@@ -438,14 +438,10 @@ impl Estimator {
         let hot_visc = 1.0;
         let (visc, enrich, eng_cold) = if fx.engine_thermal.enabled {
             let c = cold_fraction(&v.engine, &d.engine, th.coolant_c);
-            let visc = match self.visc_memo {
-                Some((oil_c, f)) if oil_c == th.oil_c => f,
-                _ => {
-                    let f = viscosity_factor(&v.engine, &d.engine, th.oil_c);
-                    self.visc_memo = Some((th.oil_c, f));
-                    f
-                }
-            };
+            let visc = self
+                .viscosity
+                .get_or_insert_with(|| ViscosityTracker::new(&v.engine, &d.engine, th.oil_c))
+                .at(&v.engine, &d.engine, th.oil_c);
             let enrich = enrichment(&v.engine, &d.engine, th.coolant_c, th.catalyst_c);
             (visc, enrich, c)
         } else {
@@ -578,8 +574,24 @@ impl Estimator {
                 ..base
             };
             if xi != base {
-                effect_fuel_gps[Effect::EngineThermal.index()] =
-                    fuel_gps - gps(&chain(v, conv, &ctx, &xi));
+                // Idle speed is the lane's only input to the gearbox and converter: once the
+                // coolant is past fast idle the two idles agree, the estimate's brake power and
+                // engine speed hold, and only the engine is run again (bit for bit the same as
+                // the whole chain).
+                let lane_fuel_w = if xi.idle_rad_s == base.idle_rad_s {
+                    engine(
+                        &v.engine,
+                        out.brake_w,
+                        out.engine_speed_rad_s,
+                        &xi.friction,
+                        xi.fuel_per_indicated,
+                        ctx.pedal_closed,
+                    )
+                    .fuel_w
+                } else {
+                    chain(v, conv, &ctx, &xi).engine.fuel_w
+                };
+                effect_fuel_gps[Effect::EngineThermal.index()] = fuel_gps - lane_fuel_w * gps_per_w;
             }
         }
         if fx.transmission_thermal.enabled {
@@ -587,11 +599,13 @@ impl Estimator {
                 trans_oil_c: v.thermal.trans_hot_c,
                 ..base
             };
+            // In the estimate's gear (measured, or the hot schedule agrees) only the lock-up
+            // changes: warm oil closes it at its nominal speed.
             let mut ci = ctx;
-            if !(observer && x.gear.is_some()) {
-                ci = ctx_for(self.shift_hot.gear, 0.0);
-            } else {
+            if (observer && x.gear.is_some()) || self.shift_hot.gear == ci.gear {
                 ci.locked = ci.gear > 0 && locked_up(v, ci.gear, mean_v, 0.0);
+            } else {
+                ci = ctx_for(self.shift_hot.gear, 0.0);
             }
             if xi != base || ci != ctx {
                 effect_fuel_gps[Effect::TransmissionThermal.index()] =
@@ -603,9 +617,13 @@ impl Estimator {
             wheel_lane_w[n] = road.total_with_drag_w(drag_at(rho, wind + w));
             n += 1;
         }
-        let mut lane_gps = [0.0; WHEEL_LANES];
+        // A lane at the estimate's own wheel power is the estimate (at standstill every lane
+        // is: no drag, no rolling, no ascent), so it is not run again.
+        let mut lane_gps = [fuel_gps; WHEEL_LANES];
         for k in 0..n {
-            lane_gps[k] = fixed.fuel_w(wheel_lane_w[k]) * gps_per_w;
+            if wheel_lane_w[k] != wheel_w {
+                lane_gps[k] = fixed.fuel_w(wheel_lane_w[k]) * gps_per_w;
+            }
         }
         for k in 0..n - 2 {
             effect_fuel_gps[wheel_slot[k]] = fuel_gps - lane_gps[k];

@@ -28,6 +28,8 @@ const INV_FOUR_PI_PER_RAD: f64 = 0.25 / std::f64::consts::PI;
 pub struct EngineConstants {
     /// 1/(θ_hot + θ2) (1/K), the hot end of the Vogel law.
     inv_hot_vogel: f64,
+    /// n·θ1 (K), the Vogel law's exponent per 1/(θ + θ2).
+    vogel_n_theta1: f64,
     /// 1/(θ_end − θ_full) (1/K), cold enrichment per kelvin.
     inv_enrich_span: f64,
     /// 1/n_rated (1/rpm).
@@ -39,17 +41,80 @@ impl EngineConstants {
     pub fn new(e: &Engine) -> Self {
         EngineConstants {
             inv_hot_vogel: 1.0 / (e.hot_oil_c + e.vogel_theta2_c),
+            vogel_n_theta1: e.viscosity_exponent * e.vogel_theta1_c,
             inv_enrich_span: 1.0 / (e.enrich_end_c - e.enrich_full_c),
             inv_max_power_rpm: 1.0 / e.max_power_rpm,
         }
     }
 }
 
-/// Friction-viscosity factor (ν(θ)/ν(θ_hot))^n by the Vogel law (-); θ clamped to ≥ −40 °C.
+/// Friction-viscosity factor (ν(θ)/ν(θ_hot))^n by the Vogel law (-); θ clamped to ≥ −40 °C:
+/// φ = exp(n·θ1·(1/(θ + θ2) − 1/(θ_hot + θ2))).
 pub fn viscosity_factor(e: &Engine, k: &EngineConstants, oil_c: f64) -> f64 {
     let t = oil_c.max(-40.0);
-    (e.viscosity_exponent * e.vogel_theta1_c * (1.0 / (t + e.vogel_theta2_c) - k.inv_hot_vogel))
-        .exp()
+    (k.vogel_n_theta1 * (1.0 / (t + e.vogel_theta2_c) - k.inv_hot_vogel)).exp()
+}
+
+/// The viscosity factor of [`viscosity_factor`] followed from step to step, so that the 100 ms
+/// step needs no exponential: the oil temperature moves little between steps, and
+/// φ(θ₁) = φ(θ₀)·e^y with y = n·θ1·(1/(θ₁ + θ2) − 1/(θ₀ + θ2)). For |y| ≤ 10⁻³ the factor
+/// e^y − 1 is its series to y⁵ (truncation below 2·10⁻²¹); otherwise, and every
+/// [`ViscosityTracker::RESYNC_STEPS`] updates, φ is computed exactly, so the rounding the
+/// updates carry stays below 10⁻¹³ of φ. Part of the estimator's state, not a parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViscosityTracker {
+    /// Oil temperature the factor is for, clamped as in [`viscosity_factor`] (°C).
+    oil_c: f64,
+    /// 1/(θ + θ2) at that temperature (1/K).
+    inv_vogel: f64,
+    /// φ (-).
+    factor: f64,
+    /// Updates since φ was last computed exactly.
+    since_exact: u32,
+}
+
+impl ViscosityTracker {
+    /// Updates between exact evaluations; each update adds at most about one rounding
+    /// (1.1·10⁻¹⁶ of φ).
+    pub const RESYNC_STEPS: u32 = 256;
+    /// Largest exponent step taken by the series.
+    const SERIES_MAX: f64 = 1.0e-3;
+
+    /// The factor at `oil_c`, computed exactly.
+    pub fn new(e: &Engine, k: &EngineConstants, oil_c: f64) -> Self {
+        let t = oil_c.max(-40.0);
+        let inv_vogel = 1.0 / (t + e.vogel_theta2_c);
+        ViscosityTracker {
+            oil_c: t,
+            inv_vogel,
+            factor: (k.vogel_n_theta1 * (inv_vogel - k.inv_hot_vogel)).exp(),
+            since_exact: 0,
+        }
+    }
+
+    /// The factor at `oil_c` (-), moving the tracker there.
+    #[inline]
+    pub fn at(&mut self, e: &Engine, k: &EngineConstants, oil_c: f64) -> f64 {
+        let t = oil_c.max(-40.0);
+        if t == self.oil_c {
+            return self.factor;
+        }
+        let inv_vogel = 1.0 / (t + e.vogel_theta2_c);
+        let y = k.vogel_n_theta1 * (inv_vogel - self.inv_vogel);
+        if self.since_exact < Self::RESYNC_STEPS && y.abs() <= Self::SERIES_MAX {
+            // e^y − 1 = y·(1 + y/2·(1 + y/3·(1 + y/4·(1 + y/5)))) + O(y⁶).
+            let em1 =
+                y * (1.0 + y * 0.5 * (1.0 + y * (1.0 / 3.0) * (1.0 + y * 0.25 * (1.0 + y * 0.2))));
+            self.factor += self.factor * em1;
+            self.since_exact += 1;
+        } else {
+            self.factor = (k.vogel_n_theta1 * (inv_vogel - k.inv_hot_vogel)).exp();
+            self.since_exact = 0;
+        }
+        self.oil_c = t;
+        self.inv_vogel = inv_vogel;
+        self.factor
+    }
 }
 
 /// Friction (plus pumping) power at engine speed ω (rad/s) with viscosity factor φ (W).
@@ -195,5 +260,32 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The tracked factor is the Vogel law to 10⁻¹³ through a cold start's warm-up in small
+    /// steps, a measured temperature that jumps, and a cool-down; and it moves the right way.
+    #[test]
+    fn viscosity_tracker_follows_the_vogel_law() {
+        let e = fusion_engine();
+        let k = EngineConstants::new(&e);
+        let mut tracker = ViscosityTracker::new(&e, &k, -7.0);
+        let mut temps: Vec<f64> = (0..20_000).map(|i| -7.0 + 0.005 * i as f64).collect();
+        temps.extend([60.0, 20.0, 20.0, 95.0, -60.0, -40.0]);
+        // Steps near the series' limit (y ≈ 10⁻³ at 0.14 K around 20 °C).
+        temps.extend((0..700).map(|i| -7.0 + 0.14 * i as f64));
+        temps.extend((0..5_000).map(|i| 95.0 - 0.01 * i as f64));
+        let mut worst: f64 = 0.0;
+        let mut last = tracker.at(&e, &k, -7.0);
+        for (i, &t) in temps.iter().enumerate() {
+            let got = tracker.at(&e, &k, t);
+            let exact = viscosity_factor(&e, &k, t);
+            worst = worst.max((got - exact).abs() / exact);
+            if (1..20_000).contains(&i) {
+                assert!(got < last, "warming oil thins: {t} °C");
+            }
+            last = got;
+        }
+        assert!(worst < 1e-13, "worst relative error {worst:e}");
+        assert_eq!(tracker.at(&e, &k, 95.0), viscosity_factor(&e, &k, 95.0));
     }
 }
