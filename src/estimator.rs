@@ -8,8 +8,8 @@
 use crate::model::accessories::{ac_compressor_w, ac_engaged};
 use crate::model::ambient::{density_from_signals, STANDARD_DENSITY_KG_M3};
 use crate::model::driveline::{
-    locked_up, shift, trans_cold_fraction, turbine_speed_rad_s, DrivelineConstants, ShiftState,
-    RAD_S_PER_RPM, RPM_PER_RAD_S,
+    locked_up, shift, shift_at_colds, trans_cold_fraction, turbine_speed_rad_s, DrivelineConstants,
+    ShiftState, RAD_S_PER_RPM, RPM_PER_RAD_S,
 };
 use crate::model::engine::{
     cold_fraction, engine, enrichment, idle_speed_rad_s, max_power_w, EngineConstants,
@@ -468,14 +468,17 @@ impl Estimator {
 
         // Shift schedule (modelled), and the hot-oil schedule for the transmission attribution.
         let load = (wheel_w * d.inv_max_power_w).clamp(0.0, 1.0);
-        // With warm oil and the two schedules in step, the hot schedule is the modelled one.
-        let in_step = trans_cold == 0.0 && self.shift_hot == self.shift;
-        self.shift = shift(v, &d.driveline, self.shift, v1, load, trans_cold, dt);
-        self.shift_hot = if in_step {
-            self.shift
+        // From one state (the usual case) both schedules advance in one pass; they part only
+        // around an upshift that cold oil delays.
+        if self.shift_hot == self.shift {
+            let [modelled, hot] =
+                shift_at_colds(v, &d.driveline, self.shift, v1, load, [trans_cold, 0.0], dt);
+            self.shift = modelled;
+            self.shift_hot = hot;
         } else {
-            shift(v, &d.driveline, self.shift_hot, v1, load, 0.0, dt)
-        };
+            self.shift = shift(v, &d.driveline, self.shift, v1, load, trans_cold, dt);
+            self.shift_hot = shift(v, &d.driveline, self.shift_hot, v1, load, 0.0, dt);
+        }
         let gear_model = self.shift.gear;
         let gear_used = match (observer, x.gear) {
             (true, Some(g)) if (g as usize) <= v.gears() => g,

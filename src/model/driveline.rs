@@ -137,8 +137,7 @@ pub fn shift_thresholds_rpm(s: &ShiftSchedule, load: f64, cold: f64) -> (f64, f6
 
 /// Advances the shift schedule by one step. Upshifts go one gear at a time after the dwell
 /// time; downshifts (kick-down) go straight to the highest gear that keeps the engine above
-/// the downshift speed. Below 2 km/h the box is in first. Inlined: the estimator calls it for
-/// the modelled and the hot schedule each step, with most arguments shared.
+/// the downshift speed. Below 2 km/h the box is in first.
 #[inline]
 pub fn shift(
     vehicle: &Vehicle,
@@ -149,44 +148,68 @@ pub fn shift(
     cold: f64,
     dt: f64,
 ) -> ShiftState {
+    let [next] = shift_at_colds(vehicle, k, state, speed_mps, load, [cold], dt);
+    next
+}
+
+/// [`shift`] from one state at several cold fractions at once, each result exactly what
+/// [`shift`] gives at that fraction: the estimator advances the modelled schedule and the
+/// hot-oil one (for the transmission attribution) from the same state on most steps, and the
+/// two differ only in the upshift speed, n_up·(1 + k_cold·x).
+#[inline]
+pub fn shift_at_colds<const N: usize>(
+    vehicle: &Vehicle,
+    k: &DrivelineConstants,
+    state: ShiftState,
+    speed_mps: f64,
+    load: f64,
+    colds: [f64; N],
+    dt: f64,
+) -> [ShiftState; N] {
     let n = vehicle.gears() as u8;
-    let mut next = ShiftState {
+    let next = ShiftState {
         gear: state.gear.clamp(1, n),
         since_shift_s: state.since_shift_s + dt,
     };
     if speed_mps < 2.0 / 3.6 {
-        if next.gear != 1 {
-            next = ShiftState {
+        let first = if next.gear != 1 {
+            ShiftState {
                 gear: 1,
                 since_shift_s: 0.0,
-            };
-        }
-        return next;
+            }
+        } else {
+            next
+        };
+        return [first; N];
     }
-    let (up, dn) = shift_thresholds_rpm(&vehicle.shift, load, cold);
+    let (_, dn) = shift_thresholds_rpm(&vehicle.shift, load, 0.0);
     let behind_final_drive = final_drive_speed_rad_s(k, speed_mps);
     let rpm = |g: u8| in_gear(vehicle, behind_final_drive, g) * RPM_PER_RAD_S;
-    if rpm(next.gear) < dn && next.gear > 1 {
+    let rpm_now = rpm(next.gear);
+    if rpm_now < dn && next.gear > 1 {
         let mut g = next.gear - 1;
         while g > 1 && rpm(g) < dn {
             g -= 1;
         }
-        return ShiftState {
+        return [ShiftState {
             gear: g,
             since_shift_s: 0.0,
-        };
+        }; N];
     }
-    if next.since_shift_s >= vehicle.shift.min_dwell_s
+    let may_upshift = next.since_shift_s >= vehicle.shift.min_dwell_s
         && next.gear < n
-        && rpm(next.gear) > up
-        && rpm(next.gear + 1) > dn * 1.1
-    {
-        return ShiftState {
-            gear: next.gear + 1,
-            since_shift_s: 0.0,
-        };
-    }
-    next
+        && rpm(next.gear + 1) > dn * 1.1;
+    colds.map(|cold| {
+        let (up, _) = shift_thresholds_rpm(&vehicle.shift, load, cold);
+        if may_upshift && rpm_now > up {
+            ShiftState {
+                gear: next.gear + 1,
+                since_shift_s: 0.0,
+            }
+        } else {
+            next
+        }
+    })
 }
 
 /// Is the lock-up clutch closed? Gear at or above the lock-up gear and vehicle speed above the
