@@ -576,7 +576,8 @@ impl Estimator {
                 idle_rad_s: idle_hot,
                 ..base
             };
-            if xi != base {
+            // The lane's inputs differ from the estimate's only in these three.
+            if visc != hot_visc || enrich != 1.0 || idle_hot != idle {
                 // Idle speed is the lane's only input to the gearbox and converter: once the
                 // coolant is past fast idle the two idles agree, the estimate's brake power and
                 // engine speed hold, and only the engine is run again (bit for bit the same as
@@ -610,7 +611,9 @@ impl Estimator {
             } else {
                 ci = ctx_for(self.shift_hot.gear, 0.0);
             }
-            if xi != base || ci != ctx {
+            // The lane differs from the estimate only in oil temperature, gear and lock-up.
+            if xi.trans_oil_c != base.trans_oil_c || ci.gear != ctx.gear || ci.locked != ctx.locked
+            {
                 effect_fuel_gps[Effect::TransmissionThermal.index()] =
                     fuel_gps - gps(&chain(v, conv, &ci, &xi));
             }

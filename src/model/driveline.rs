@@ -1,6 +1,7 @@
 //! Driveline: speeds through final drive and gearbox, the shift schedule and lock-up, and the
 //! gearbox plus transaxle mechanical efficiency.
 
+use crate::model::float::within;
 use crate::model::params::{GearboxEfficiency, ShiftSchedule, Vehicle};
 
 /// rad/s per rpm, 2π/60.
@@ -91,7 +92,7 @@ pub fn gearbox_efficiency_without_torque(
 /// η = clamp(rest + c_T·|T_in|, min, max) (-).
 #[inline]
 pub fn gearbox_efficiency_at_torque(g: &GearboxEfficiency, rest: f64, input_torque_nm: f64) -> f64 {
-    (rest + g.per_nm * input_torque_nm.abs()).clamp(g.min, g.max)
+    within(rest + g.per_nm * input_torque_nm.abs(), g.min, g.max)
 }
 
 /// Power at the transmission input for a power P_out at the wheels (W), and the loss (W).

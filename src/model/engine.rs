@@ -11,6 +11,7 @@
 //! own friction, P_ind = P_f + max(P_b, 0), and any surplus overrun power goes to the brakes.
 
 use crate::model::driveline::{RAD_S_PER_RPM, RPM_PER_RAD_S};
+use crate::model::float::at_least;
 use crate::model::params::Engine;
 
 /// Engine speed in 1000 rpm per rad/s, 30/(1000·π): the FMEP polynomial's speed unit, as a
@@ -208,9 +209,9 @@ pub fn engine(
     let cut =
         pedal_closed && brake_power_w < 0.0 && speed_rad_s * RPM_PER_RAD_S >= e.fuel_cutoff_rpm;
     let indicated_w = if cut {
-        (brake_power_w + friction_w).max(0.0)
+        at_least(brake_power_w + friction_w, 0.0)
     } else {
-        friction_w + brake_power_w.max(0.0)
+        friction_w + at_least(brake_power_w, 0.0)
     };
     EngineOut {
         indicated_w,

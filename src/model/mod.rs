@@ -7,6 +7,7 @@ pub mod ambient;
 pub mod driveline;
 pub mod effects;
 pub mod engine;
+pub mod float;
 pub mod params;
 pub mod powertrain;
 pub mod road_load;

@@ -8,6 +8,7 @@
 //! the engine at ω_p = max(SR_o·ω_t, ω_idle); at standstill or creeping with the engine at idle
 //! the pump absorbs the creep torque T_p = (ω_p/K)²·(1 − SR/SR_c), all of it lost as heat.
 
+use crate::model::float::{at_least, at_most};
 use crate::model::params::TorqueConverter;
 
 /// Pump side of the converter on one step.
@@ -96,7 +97,7 @@ impl Converter {
         locked: bool,
         idle_rad_s: f64,
     ) -> ConverterOut {
-        let wt = turbine_speed_rad_s.max(0.0);
+        let wt = at_least(turbine_speed_rad_s, 0.0);
         if locked && wt >= idle_rad_s {
             return ConverterOut {
                 pump_speed_rad_s: wt,
@@ -113,18 +114,18 @@ impl Converter {
             let bw = self.b * wt;
             let w_capacity = (bw + (bw * bw + self.four_a_k2 * tt).sqrt()) * self.inv_2a;
             let w_coupling = wt * self.inv_coupling;
-            let wp = w_capacity.max(w_coupling).max(idle_rad_s);
+            let wp = at_least(at_least(w_capacity, w_coupling), idle_rad_s);
             let tp = self.pump_torque_nm(tt, wt, wp, w_capacity, w_coupling);
             let pump = tp * wp;
             return ConverterOut {
                 pump_speed_rad_s: wp,
                 pump_power_w: pump,
-                loss_w: (pump - turbine_power_w).max(0.0),
+                loss_w: at_least(pump - turbine_power_w, 0.0),
                 brake_w: 0.0,
             };
         }
         // Overrun, creep or standstill.
-        let wp = (self.overrun * wt).max(idle_rad_s);
+        let wp = at_least(self.overrun * wt, idle_rad_s);
         if wp < wt && wt > 0.0 {
             // The wheels drive the engine through the fluid: T_p = T_t, loss T_t·(ω_p − ω_t) ≥ 0.
             let pump = turbine_power_w * inv_turbine_speed * wp;
@@ -135,14 +136,14 @@ impl Converter {
                 brake_w: 0.0,
             };
         }
-        let sr = (wt / wp).min(1.0);
-        let creep_nm = wp * wp * self.inv_k2 * (1.0 - sr * self.inv_coupling).max(0.0);
+        let sr = at_most(wt / wp, 1.0);
+        let creep_nm = wp * wp * self.inv_k2 * at_least(1.0 - sr * self.inv_coupling, 0.0);
         let creep_w = creep_nm * wp;
         ConverterOut {
             pump_speed_rad_s: wp,
-            pump_power_w: creep_w + turbine_power_w.max(0.0),
+            pump_power_w: creep_w + at_least(turbine_power_w, 0.0),
             loss_w: creep_w,
-            brake_w: -turbine_power_w.min(0.0),
+            brake_w: -at_most(turbine_power_w, 0.0),
         }
     }
 }
