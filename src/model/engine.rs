@@ -59,7 +59,7 @@ pub fn viscosity_factor(e: &Engine, k: &EngineConstants, oil_c: f64) -> f64 {
 /// The viscosity factor of [`viscosity_factor`] followed from step to step, so that the 100 ms
 /// step needs no exponential: the oil temperature moves little between steps, and
 /// φ(θ₁) = φ(θ₀)·e^y with y = n·θ1·(1/(θ₁ + θ2) − 1/(θ₀ + θ2)). For |y| ≤ 10⁻³ the factor
-/// e^y − 1 is its series to y⁵ (truncation below 2·10⁻²¹); otherwise, and every
+/// e^y − 1 is its series to y⁴ (truncation below 10⁻¹⁷); otherwise, and every
 /// [`ViscosityTracker::RESYNC_STEPS`] updates, φ is computed exactly, so the rounding the
 /// updates carry stays below 10⁻¹³ of φ. Part of the estimator's state, not a parameter.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -103,9 +103,11 @@ impl ViscosityTracker {
         let inv_vogel = 1.0 / (t + e.vogel_theta2_c);
         let y = k.vogel_n_theta1 * (inv_vogel - self.inv_vogel);
         if self.since_exact < Self::RESYNC_STEPS && y.abs() <= Self::SERIES_MAX {
-            // e^y − 1 = y·(1 + y/2·(1 + y/3·(1 + y/4·(1 + y/5)))) + O(y⁶).
-            let em1 =
-                y * (1.0 + y * 0.5 * (1.0 + y * (1.0 / 3.0) * (1.0 + y * 0.25 * (1.0 + y * 0.2))));
+            // e^y − 1 = y + y²·(1/2 + y/6) + y⁴/24 + O(y⁵), grouped (Estrin) so that the
+            // terms are computed side by side: the factor is on the path from one step's oil
+            // temperature to the next step's.
+            let y2 = y * y;
+            let em1 = y + y2 * (0.5 + y * (1.0 / 6.0)) + y2 * y2 * (1.0 / 24.0);
             self.factor += self.factor * em1;
             self.since_exact += 1;
         } else {
