@@ -1,5 +1,8 @@
 //! `Estimator::step` with every effect on, over a UDDS trace with hills and A/C: steps per
 //! second on one core. FASTSim 3.1.0 does about 0.2 million steps/s on this machine.
+//!
+//! Each estimate goes to `black_box` by reference: the step builds it in place, and passing it
+//! by value made the loop copy its 496 bytes once more per step, a cost of the harness.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use fueltwin::estimator::{Estimator, EstimatorConfig, Inputs};
