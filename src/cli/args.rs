@@ -2,7 +2,9 @@
 
 use std::path::PathBuf;
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand};
+
+use crate::cli::mode::ModeArg;
 
 /// fueltwin: real-time fuel-rate estimation with a thermally sensitive powertrain model, and
 /// the tools to find why model and measurement disagree.
@@ -36,15 +38,6 @@ pub enum Command {
     CheckConfig(crate::cli::check_config::CheckConfigArgs),
     /// The whole story on bundled data: no arguments, no files, no CAN hardware.
     Demo,
-}
-
-/// How measured temperatures, gear and engine speed are used.
-#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
-pub enum ModeArg {
-    /// Fresh measurements replace the modelled state.
-    Observer,
-    /// The model keeps its own state and only compares.
-    Simulation,
 }
 
 /// `fueltwin replay`.

@@ -12,9 +12,9 @@ use crate::calibrate::params::{parse_list, DEFAULT_PARAMS};
 use crate::calibrate::report::{today_utc, Report};
 use crate::calibrate::vehicle_file::{self, Change, Written};
 use crate::calibrate::{self as cal, CalibrationOptions};
-use crate::cli::args::ModeArg;
+use crate::cli::mode::ModeArg;
 use crate::cli::resolve;
-use crate::estimator::{EstimatorConfig, Mode};
+use crate::estimator::EstimatorConfig;
 use crate::model::thermal::ThermalState;
 use crate::replay::{load_trace, ReplayOptions};
 
@@ -103,11 +103,7 @@ pub fn run(a: &CalibrateArgs) -> anyhow::Result<()> {
     }
     let opts = ReplayOptions {
         config: EstimatorConfig {
-            mode: if a.mode == ModeArg::Simulation {
-                Mode::Simulation
-            } else {
-                Mode::Observer
-            },
+            mode: a.mode.into(),
             default_ambient_c: a.ambient_c,
             start: a.start_c.map(ThermalState::uniform),
         },

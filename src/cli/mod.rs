@@ -7,6 +7,7 @@ pub mod check_config;
 pub mod decode;
 pub mod demo;
 pub mod diagnose;
+pub mod mode;
 pub mod replay;
 pub mod resolve;
 pub mod run;

@@ -5,9 +5,9 @@ use std::io::BufWriter;
 
 use anyhow::Context;
 
-use crate::cli::args::{ModeArg, ReplayArgs};
+use crate::cli::args::ReplayArgs;
 use crate::cli::resolve;
-use crate::estimator::{EstimatorConfig, Mode};
+use crate::estimator::EstimatorConfig;
 use crate::model::thermal::ThermalState;
 use crate::replay::{load_trace_with, replay_trace, ReplayOptions, Summary};
 use crate::stream::CsvStream;
@@ -34,11 +34,7 @@ pub fn run(a: &ReplayArgs) -> anyhow::Result<()> {
     let map = resolve::column_map(a.inputs.as_deref())?;
     let opts = ReplayOptions {
         config: EstimatorConfig {
-            mode: if a.mode == ModeArg::Simulation {
-                Mode::Simulation
-            } else {
-                Mode::Observer
-            },
+            mode: a.mode.into(),
             default_ambient_c: a.ambient_c,
             start: a.start_c.map(ThermalState::uniform),
         },

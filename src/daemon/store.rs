@@ -14,7 +14,7 @@
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use crate::estimator::Inputs;
-use crate::signals::can_map::{Sample, MAX_SOURCES};
+use crate::signals::sample::{Sample, MAX_SOURCES};
 use crate::signals::stuck::StuckClock;
 use crate::signals::{Channel, CHANNEL_COUNT};
 

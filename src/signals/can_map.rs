@@ -53,11 +53,9 @@ use crate::can::{CandumpReader, Dbc, FrameProblem, InterfaceId, SignalValue};
 use crate::model::params::Fuel;
 use crate::signals::channel::{Channel, CHANNEL_COUNT};
 use crate::signals::flow_meter::{FlowMeter, MeterParams, MeterReading, RateSource, TotalStep};
+pub use crate::signals::sample::{Sample, MAX_SOURCES};
 use crate::signals::stuck::StuckClock;
 use crate::signals::trace::{default_stale_after_s, Trace};
-
-/// Most sources one input may list (priorities are small numbers).
-pub const MAX_SOURCES: usize = 8;
 
 /// The DBC files shipped with fueltwin, built into the binary so that a replay works from any
 /// directory; found by file name when a configured path does not exist.
@@ -1193,20 +1191,6 @@ pub fn canonical_unit(ch: Channel) -> &'static str {
 
 // ------------------------------------------------------------------------------------------
 // Decoding.
-
-/// One value for one input, from one source: the unit of exchange between decoders and the
-/// stores (offline trace, daemon latest values).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Sample {
-    /// The input.
-    pub channel: Channel,
-    /// Its source's priority (0 is the first listed).
-    pub priority: u8,
-    /// Time (s) on the caller's clock.
-    pub t_s: f64,
-    /// Value in canonical units.
-    pub value: f64,
-}
 
 /// What became of one frame, for the health counters.
 #[derive(Debug, Clone, Copy, PartialEq)]

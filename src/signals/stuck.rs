@@ -5,7 +5,7 @@
 //! a standstill an idle governor may hold engine speed, torque and fuel rate exactly, so the
 //! stuck clock only runs while moving.
 
-use crate::signals::can_map::{Sample, MAX_SOURCES};
+use crate::signals::sample::{Sample, MAX_SOURCES};
 use crate::signals::{Channel, CHANNEL_COUNT};
 
 /// Below this vehicle speed (km/h) the vehicle stands still.
