@@ -4,6 +4,8 @@
 //! reported, and shutdown flushing the CSV. The last test runs the real binary with SocketCAN
 //! interfaces that do not exist and stops it with SIGTERM.
 
+mod daemon_common;
+
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -15,12 +17,10 @@ use tokio::sync::{mpsc, oneshot};
 use fueltwin::can::frame::CanFrame;
 use fueltwin::can::{CandumpReader, Dbc};
 use fueltwin::cli::resolve;
-use fueltwin::daemon::config::{Config, BUILTIN_CONFIG};
+use fueltwin::daemon::config::Config;
 use fueltwin::daemon::{self, BusEvent, FrameSource, RunOptions};
 use fueltwin::replay::{replay_trace, ReplayOptions};
 use fueltwin::signals::can_map::read_candump;
-use fueltwin::sim::candump_out::{write_candump, CandumpOptions};
-use fueltwin::sim::{simulate, Cycle, Scenario};
 
 fn tmpdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("ft-daemon-{name}-{}", std::process::id()));
@@ -31,50 +31,20 @@ fn tmpdir(name: &str) -> PathBuf {
 
 /// The shipped configuration with outputs in `dir`.
 fn config_text(dir: &Path, extra_publish: &str, interfaces: (&str, &str)) -> String {
-    let head = BUILTIN_CONFIG
-        .split("# --- outputs")
-        .next()
-        .unwrap()
-        .replace(
-            "interface = \"can0\"",
-            &format!("interface = \"{}\"", interfaces.0),
-        )
-        .replace(
-            "interface = \"can1\"",
-            &format!("interface = \"{}\"", interfaces.1),
-        );
-    format!(
-        "{head}\n[publish]\nsocket = \"{}\"\ncsv = \"{}\"\nreader_queue = 4\nreader_send_buffer = 4096\n{extra_publish}\n[daemon]\ntick_ms = 100\nreconnect_min_ms = 50\nreconnect_max_ms = 200\nhealth_log_s = 0\n",
-        dir.join("est.sock").display(),
-        dir.join("est-{start}.csv").display(),
+    daemon_common::config_text(
+        interfaces,
+        &format!(
+            "socket = \"{}\"\ncsv = \"{}\"\nreader_queue = 4\nreader_send_buffer = 4096\n{extra_publish}",
+            dir.join("est.sock").display(),
+            dir.join("est-{start}.csv").display(),
+        ),
+        "tick_ms = 100\nreconnect_min_ms = 50\nreconnect_max_ms = 200\nhealth_log_s = 0",
     )
 }
 
 /// A simulated trip as timed frames per bus (µs since the first frame).
 fn trip_frames(seconds: usize) -> (Vec<Vec<(u64, CanFrame)>>, Vec<u8>) {
-    let v = resolve::vehicle(None).unwrap();
-    let mut sc = Scenario::new(Cycle::named("udds").unwrap());
-    sc.start_c = Some(20.0);
-    let r = simulate(&v, &sc);
-    // From 20 s into UDDS (the car moves), `seconds` long.
-    let recs: Vec<_> = r.records[200..200 + seconds * 10 + 1]
-        .iter()
-        .map(|x| {
-            let mut y = *x;
-            y.time_s -= 20.0;
-            y
-        })
-        .collect();
-    let cfg = Config::builtin(Some(&v)).unwrap();
-    let mut log = Vec::new();
-    write_candump(
-        &recs,
-        &cfg.map,
-        &v.fuel,
-        &CandumpOptions::default(),
-        &mut log,
-    )
-    .unwrap();
+    let log = daemon_common::trip_candump(seconds);
     let mut rd = CandumpReader::new(log.as_slice());
     let mut per_bus = vec![Vec::new(), Vec::new()];
     let mut t0 = None;

@@ -4,6 +4,7 @@
 //! of the same log; interfaces taken down and up, deleted and made again; malformed, unknown and
 //! error frames sent; the daemon keeps going and counts them.
 
+mod daemon_common;
 mod vcan_common;
 
 use std::io::{BufRead, BufReader, Read};
@@ -18,11 +19,8 @@ use fueltwin::can::frame::CanFrame;
 use fueltwin::can::CandumpReader;
 use fueltwin::cli::resolve;
 use fueltwin::daemon::bus::to_socketcan;
-use fueltwin::daemon::config::{Config, BUILTIN_CONFIG};
 use fueltwin::replay::{load_trace, replay_trace, ReplayOptions};
 use fueltwin::signals::ColumnMap;
-use fueltwin::sim::candump_out::{write_candump, CandumpOptions};
-use fueltwin::sim::{simulate, Cycle, Scenario};
 use serde_json::Value;
 use socketcan::Socket;
 
@@ -30,21 +28,7 @@ const BIN: &str = env!("CARGO_BIN_EXE_fueltwin");
 
 /// A simulated trip of `seconds` (UDDS from 20 s on) as a candump log on can0/can1.
 fn write_trip(path: &Path, seconds: usize) {
-    let v = resolve::vehicle(None).unwrap();
-    let mut sc = Scenario::new(Cycle::named("udds").unwrap());
-    sc.start_c = Some(20.0);
-    let r = simulate(&v, &sc);
-    let recs: Vec<_> = r.records[200..200 + seconds * 10 + 1]
-        .iter()
-        .map(|x| {
-            let mut y = *x;
-            y.time_s -= 20.0;
-            y
-        })
-        .collect();
-    let cfg = Config::builtin(Some(&v)).unwrap();
-    let mut f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
-    write_candump(&recs, &cfg.map, &v.fuel, &CandumpOptions::default(), &mut f).unwrap();
+    std::fs::write(path, daemon_common::trip_candump(seconds)).unwrap();
 }
 
 /// Where the socket goes: a Unix socket cannot be bound on the VM's 9p work dir, so /tmp.
@@ -57,16 +41,14 @@ fn socket_path(dir: &Path) -> PathBuf {
 
 /// The shipped configuration on vcan0/vcan1 with outputs in `dir` (the socket in /tmp).
 fn write_config(dir: &Path, extra_publish: &str) -> PathBuf {
-    let head = BUILTIN_CONFIG
-        .split("# --- outputs")
-        .next()
-        .unwrap()
-        .replace("interface = \"can0\"", "interface = \"vcan0\"")
-        .replace("interface = \"can1\"", "interface = \"vcan1\"");
-    let text = format!(
-        "{head}\n[publish]\nsocket = \"{}\"\ncsv = \"{}\"\n{extra_publish}\n[daemon]\nreconnect_min_ms = 50\nreconnect_max_ms = 500\nhealth_log_s = 0\n",
-        socket_path(dir).display(),
-        dir.join("est.csv").display()
+    let text = daemon_common::config_text(
+        ("vcan0", "vcan1"),
+        &format!(
+            "socket = \"{}\"\ncsv = \"{}\"\n{extra_publish}",
+            socket_path(dir).display(),
+            dir.join("est.csv").display()
+        ),
+        "reconnect_min_ms = 50\nreconnect_max_ms = 500\nhealth_log_s = 0",
     );
     let p = dir.join("vcan.toml");
     std::fs::write(&p, text).unwrap();
