@@ -1,4 +1,4 @@
-//! Bounds for the 100 ms step's hottest arithmetic, each one x86-64 instruction.
+//! Bounds for the 100 ms step's hottest arithmetic, one x86-64 instruction per bound.
 //!
 //! `f64::max` and `f64::min` also return the other operand when the bound is NaN, which x86-64's
 //! baseline (SSE2) can only do with four more instructions per call; `f64::clamp` also asserts
