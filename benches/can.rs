@@ -8,6 +8,10 @@
 //! cargo bench --bench can -- --write-log trip.log  # the one-hour log (for cantools)
 //! ```
 
+// The simulated-trip helpers the tests use.
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 use std::hint::black_box;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -21,7 +25,6 @@ use fueltwin::daemon::config::{Config, BUILTIN_CONFIG};
 use fueltwin::daemon::{self, BusEvent, FrameSource, RunOptions};
 use fueltwin::replay::{replay_trace, ReplayOptions};
 use fueltwin::signals::can_map::{read_candump, BusDecoder, CanMap};
-use fueltwin::sim::candump_out::{write_candump, CandumpOptions};
 use fueltwin::sim::{simulate, Cycle, Scenario};
 
 /// A simulated log of both buses over `cycles`.
@@ -31,17 +34,8 @@ fn sim_log(cycles: &[&str]) -> (Vec<u8>, Arc<CanMap>) {
     let mut sc = Scenario::new(Cycle::concat(&parts));
     sc.start_c = Some(15.0);
     sc.ambient_c = 15.0;
-    let r = simulate(&v, &sc);
+    let log = common::candump_of(&simulate(&v, &sc).records, &v);
     let cfg = Config::builtin(Some(&v)).unwrap();
-    let mut log = Vec::new();
-    write_candump(
-        &r.records,
-        &cfg.map,
-        &v.fuel,
-        &CandumpOptions::default(),
-        &mut log,
-    )
-    .unwrap();
     (log, cfg.map)
 }
 
@@ -161,24 +155,7 @@ fn daemon_load(secs: u64) {
     {
         let v = resolve::vehicle(None).unwrap();
         let r = simulate(&v, &Scenario::new(Cycle::named("udds").unwrap()));
-        let recs: Vec<_> = r.records[1000..2201]
-            .iter()
-            .map(|x| {
-                let mut y = *x;
-                y.time_s -= 100.0;
-                y
-            })
-            .collect();
-        let cfg = Config::builtin(Some(&v)).unwrap();
-        let mut log = Vec::new();
-        write_candump(
-            &recs,
-            &cfg.map,
-            &v.fuel,
-            &CandumpOptions::default(),
-            &mut log,
-        )
-        .unwrap();
+        let log = common::candump_of(&common::window(&r.records, 100, 120), &v);
         let mut rd = CandumpReader::new(log.as_slice());
         let mut t0 = None;
         while let Some(Ok(r)) = rd.read_record() {

@@ -1,6 +1,8 @@
 //! A trip replayed from a candump log gives the estimates of the same trip replayed from CSV,
 //! within the quantisation of the DBC scaling: `simulate` writes both, `replay` reads both.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Arc;
@@ -254,24 +256,6 @@ fn hot_hwfet() -> (fueltwin::model::Vehicle, Vec<fueltwin::sim::SimRecord>) {
     (v, r.records)
 }
 
-/// `recs` as a candump log through the built-in map of `cfg`.
-fn log_of(
-    recs: &[fueltwin::sim::SimRecord],
-    cfg: &Config,
-    v: &fueltwin::model::Vehicle,
-) -> Vec<u8> {
-    let mut log = Vec::new();
-    write_candump(
-        recs,
-        &cfg.map,
-        &v.fuel,
-        &CandumpOptions::default(),
-        &mut log,
-    )
-    .unwrap();
-    log
-}
-
 /// A logger whose clock steps (forwards an hour, later back ten minutes) mid-log: the steps
 /// are counted and named by line, the gaps removed, and the trip's estimate is the one of the
 /// log without them.
@@ -279,7 +263,7 @@ fn log_of(
 fn clock_steps_in_a_log_are_counted_and_removed() {
     let (v, records) = hot_hwfet();
     let cfg = Config::builtin(Some(&v)).unwrap();
-    let text = String::from_utf8(log_of(&records, &cfg, &v)).unwrap();
+    let text = String::from_utf8(common::candump_of(&records, &v)).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     let (a, b) = (lines.len() / 3, 2 * lines.len() / 3);
     // "(1700000123.456789) can0 ..." with the seconds shifted by `by`.
@@ -342,7 +326,11 @@ fn a_frozen_engine_speed_is_stuck_offline_too() {
     }
     let cfg = Config::builtin(Some(&v)).unwrap();
     let map = Arc::clone(&cfg.map);
-    let (t, st) = read_candump(log_of(&frozen, &cfg, &v).as_slice(), "frozen.log", &map);
+    let (t, st) = read_candump(
+        common::candump_of(&frozen, &v).as_slice(),
+        "frozen.log",
+        &map,
+    );
     assert_eq!(st.stuck_events, 1, "{:?}", t.warnings);
     let w = t
         .warnings
@@ -361,6 +349,10 @@ fn a_frozen_engine_speed_is_stuck_offline_too() {
         .count();
     println!("freeze at {t_freeze:.1} s; engine speed samples before {before}, in the stuck span {in_gap}");
     assert!(before > 1000 && in_gap == 0, "{before} {in_gap}");
-    let (_, st_plain) = read_candump(log_of(&records, &cfg, &v).as_slice(), "plain.log", &map);
+    let (_, st_plain) = read_candump(
+        common::candump_of(&records, &v).as_slice(),
+        "plain.log",
+        &map,
+    );
     assert_eq!(st_plain.stuck_events, 0);
 }

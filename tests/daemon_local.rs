@@ -4,7 +4,7 @@
 //! reported, and shutdown flushing the CSV. The last test runs the real binary with SocketCAN
 //! interfaces that do not exist and stops it with SIGTERM.
 
-mod daemon_common;
+mod common;
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -31,7 +31,7 @@ fn tmpdir(name: &str) -> PathBuf {
 
 /// The shipped configuration with outputs in `dir`.
 fn config_text(dir: &Path, extra_publish: &str, interfaces: (&str, &str)) -> String {
-    daemon_common::config_text(
+    common::config_text(
         interfaces,
         &format!(
             "socket = \"{}\"\ncsv = \"{}\"\nreader_queue = 4\nreader_send_buffer = 4096\n{extra_publish}",
@@ -44,7 +44,7 @@ fn config_text(dir: &Path, extra_publish: &str, interfaces: (&str, &str)) -> Str
 
 /// A simulated trip as timed frames per bus (µs since the first frame).
 fn trip_frames(seconds: usize) -> (Vec<Vec<(u64, CanFrame)>>, Vec<u8>) {
-    let log = daemon_common::trip_candump(seconds);
+    let log = common::trip_candump(seconds);
     let mut rd = CandumpReader::new(log.as_slice());
     let mut per_bus = vec![Vec::new(), Vec::new()];
     let mut t0 = None;

@@ -4,7 +4,7 @@
 //! of the same log; interfaces taken down and up, deleted and made again; malformed, unknown and
 //! error frames sent; the daemon keeps going and counts them.
 
-mod daemon_common;
+mod common;
 mod vcan_common;
 
 use std::io::{BufRead, BufReader, Read};
@@ -28,7 +28,7 @@ const BIN: &str = env!("CARGO_BIN_EXE_fueltwin");
 
 /// A simulated trip of `seconds` (UDDS from 20 s on) as a candump log on can0/can1.
 fn write_trip(path: &Path, seconds: usize) {
-    std::fs::write(path, daemon_common::trip_candump(seconds)).unwrap();
+    std::fs::write(path, common::trip_candump(seconds)).unwrap();
 }
 
 /// Where the socket goes: a Unix socket cannot be bound on the VM's 9p work dir, so /tmp.
@@ -41,7 +41,7 @@ fn socket_path(dir: &Path) -> PathBuf {
 
 /// The shipped configuration on vcan0/vcan1 with outputs in `dir` (the socket in /tmp).
 fn write_config(dir: &Path, extra_publish: &str) -> PathBuf {
-    let text = daemon_common::config_text(
+    let text = common::config_text(
         ("vcan0", "vcan1"),
         &format!(
             "socket = \"{}\"\ncsv = \"{}\"\n{extra_publish}",
