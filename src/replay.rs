@@ -60,6 +60,12 @@ pub struct Summary {
     distance_matched_m: f64,
     #[serde(skip)]
     density_kg_per_l: f64,
+    #[serde(skip)]
+    first_s: Option<f64>,
+    #[serde(skip)]
+    last_s: Option<f64>,
+    #[serde(skip)]
+    last_dt_s: f64,
 }
 
 impl Summary {
@@ -159,41 +165,60 @@ pub fn replay_trace(
     mut sink: impl FnMut(&StreamRecord),
 ) -> Summary {
     let mut est = Estimator::new(vehicle, opts.config);
-    let mut s = Summary {
-        file: trace.origin.clone(),
-        vehicle: vehicle.name.clone(),
-        input_warnings: trace.warning_count,
-        density_kg_per_l: vehicle.fuel.density_kg_per_l,
-        ..Default::default()
-    };
-    let mut first = None;
-    let mut last = None;
+    let mut s = Summary::start(&trace.origin, vehicle, trace.warning_count);
     for tick in trace.ticks(STEP_S, opts.stale_after_s) {
         let e = est.step(&tick.inputs, STEP_S);
-        first.get_or_insert(tick.time_s);
-        last = Some(tick.time_s);
-        s.steps += 1;
-        if let Some(r) = e.residual_gps {
-            s.measured_steps += 1;
-            s.sum_sq_gps2 += r * r;
-            s.distance_matched_m += e.power.road.mean_speed_mps * STEP_S;
-        }
-        s.fuel_predicted_g = e.fuel_predicted_g;
-        s.fuel_measured_g = e.fuel_measured_g;
-        s.fuel_predicted_matched_g = e.fuel_predicted_matched_g;
-        s.distance_km = e.distance_m / 1000.0;
+        s.record(tick.time_s, &e, STEP_S);
         sink(&StreamRecord {
             time_s: tick.time_s,
+            unix_time_s: trace.start_unix_s.map(|u| u + tick.time_s),
             estimate: e,
             ages_s: tick.ages_s,
         });
     }
-    s.duration_s = match (first, last) {
-        (Some(a), Some(b)) => b - a + STEP_S,
-        _ => 0.0,
-    };
-    s.finish();
+    s.close();
     s
+}
+
+impl Summary {
+    /// An empty summary of a trip from `file` with `vehicle`; `input_warnings` problems were
+    /// reported while reading it.
+    pub fn start(file: &str, vehicle: &Vehicle, input_warnings: usize) -> Summary {
+        Summary {
+            file: file.to_string(),
+            vehicle: vehicle.name.clone(),
+            input_warnings,
+            density_kg_per_l: vehicle.fuel.density_kg_per_l,
+            ..Default::default()
+        }
+    }
+
+    /// Adds one step of `dt_s` at `time_s`: the one accumulation offline replay and the
+    /// daemon (`run --from-log`) share, so their summaries mean the same.
+    pub fn record(&mut self, time_s: f64, e: &crate::estimator::Estimate, dt_s: f64) {
+        self.first_s.get_or_insert(time_s);
+        self.last_s = Some(time_s);
+        self.last_dt_s = dt_s;
+        self.steps += 1;
+        if let Some(r) = e.residual_gps {
+            self.measured_steps += 1;
+            self.sum_sq_gps2 += r * r;
+            self.distance_matched_m += e.power.road.mean_speed_mps * dt_s;
+        }
+        self.fuel_predicted_g = e.fuel_predicted_g;
+        self.fuel_measured_g = e.fuel_measured_g;
+        self.fuel_predicted_matched_g = e.fuel_predicted_matched_g;
+        self.distance_km = e.distance_m / 1000.0;
+    }
+
+    /// Closes the summary after the last [`Summary::record`]: duration, error, RMSE, economy.
+    pub fn close(&mut self) {
+        self.duration_s = match (self.first_s, self.last_s) {
+            (Some(a), Some(b)) => b - a + self.last_dt_s,
+            _ => 0.0,
+        };
+        self.finish();
+    }
 }
 
 /// A candump log as a trace for replay, diagnose and calibrate: through `map`, or the
@@ -212,7 +237,8 @@ fn load_log_trace(
         }
         None => crate::daemon::config::Config::builtin(Some(vehicle))?.map,
     };
-    let (trace, _stats) = crate::signals::can_map::read_candump_trace(path, &map)
+    let (mut trace, stats) = crate::signals::can_map::read_candump_trace(path, &map)
         .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+    trace.start_unix_s = stats.start_us.map(|us| us as f64 / 1e6);
     Ok(trace)
 }

@@ -1,63 +1,164 @@
-//! The estimate stream: one record per step with the signal ages, as CSV (`--out`) and as JSON
-//! lines (the daemon's socket, `watch`). Column and field names are fixed: other tools read them.
+//! The estimate stream: one record per step with the signal ages. [`StreamJson`] is the one
+//! definition of the published record: serde writes it as the daemon's JSON lines (with the
+//! daemon's extra fields flattened beside it), `watch` reads it back with the same type, and
+//! [`CsvStream`] writes its fields as the CSV of `replay --out` and the daemon's log, in the
+//! order of [`StreamJson::csv_header`]. Column and field names are fixed: other tools read them.
+//!
+//! Times: `time_s` is the step's time on the source's clock (a replayed file's own clock, from
+//! its first sample; the daemon's Unix time live, a played log's own stamps); `elapsed_s` is
+//! seconds since the first step of the trip or run in every source; `unix_time_s` is the Unix
+//! time of the step where it is known (live, or a candump log's stamps), empty otherwise.
 
 use std::io::Write;
 
-use serde::Serialize;
+use serde::de::{MapAccess, Visitor};
+use serde::ser::SerializeMap;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use crate::estimator::Estimate;
 use crate::model::{Effect, EFFECT_COUNT};
 use crate::signals::{Channel, CHANNEL_COUNT};
 
-/// One published estimate: the step's time on the source clock, the estimate and the age of
-/// each input signal.
+/// One published estimate: the step's time on the source clock, its Unix time where known, the
+/// estimate and the age of each input signal.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StreamRecord {
+    /// The step's time on the source's clock (s).
     pub time_s: f64,
+    /// Unix time of the step (s), where the source knows it.
+    pub unix_time_s: Option<f64>,
+    /// The estimate.
     pub estimate: Estimate,
+    /// Age of each input's latest sample (s), by [`Channel::index`].
     pub ages_s: [Option<f64>; CHANNEL_COUNT],
 }
 
-/// The JSON form of a record (flat, units in names).
-#[derive(Debug, Clone, Serialize, PartialEq)]
+/// The published record (flat, units in names): what the daemon's socket carries, what `watch`
+/// reads and what the CSV columns hold. Reading is lenient where a live link needs it: a `null`
+/// for a number (serde_json writes non-finite numbers so) reads as NaN, unknown fields and
+/// unknown effect or input names are ignored, and fields added after the first version may be
+/// absent.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StreamJson {
+    /// The step's time on the source's clock (s).
     pub time_s: f64,
+    /// Seconds since the first step of the trip or run.
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub elapsed_s: f64,
+    /// Unix time of the step (s), where known.
+    #[serde(default)]
+    pub unix_time_s: Option<f64>,
+    /// Vehicle speed (km/h).
+    #[serde(deserialize_with = "nan_if_null")]
     pub speed_kph: f64,
+    /// Measured fuel rate (g/s); absent without a flow meter.
     pub fuel_measured_gps: Option<f64>,
+    /// Predicted fuel rate (g/s).
+    #[serde(deserialize_with = "nan_if_null")]
     pub fuel_predicted_gps: f64,
+    /// Measured − predicted (g/s).
     pub residual_gps: Option<f64>,
+    /// Cumulative measured fuel (g), over the steps that had a measurement.
+    #[serde(deserialize_with = "nan_if_null")]
     pub fuel_measured_g: f64,
+    /// Cumulative predicted fuel (g), over every step.
+    #[serde(deserialize_with = "nan_if_null")]
     pub fuel_predicted_g: f64,
     /// Predicted fuel over the steps that had a measurement (g): the base of the running error.
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
     pub fuel_predicted_matched_g: f64,
+    /// Distance since the first step (km).
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub distance_km: f64,
+    /// Trip fuel economy from measured fuel (mpg, US).
     pub mpg_measured: Option<f64>,
+    /// Trip fuel economy from predicted fuel (mpg, US).
     pub mpg_predicted: Option<f64>,
+    /// Modelled coolant temperature (°C).
+    #[serde(deserialize_with = "nan_if_null")]
     pub coolant_model_c: f64,
+    /// Measured coolant temperature (°C).
     pub coolant_measured_c: Option<f64>,
+    /// Modelled engine oil temperature (°C).
+    #[serde(deserialize_with = "nan_if_null")]
     pub oil_model_c: f64,
+    /// Measured engine oil temperature (°C).
     pub oil_measured_c: Option<f64>,
+    /// Modelled transmission oil temperature (°C).
+    #[serde(deserialize_with = "nan_if_null")]
     pub trans_oil_model_c: f64,
+    /// Measured transmission oil temperature (°C).
     pub trans_oil_measured_c: Option<f64>,
+    /// Modelled catalyst temperature (°C).
+    #[serde(deserialize_with = "nan_if_null")]
     pub catalyst_model_c: f64,
+    /// Measured catalyst temperature (°C).
     pub catalyst_measured_c: Option<f64>,
+    /// Gear of the model's shift schedule (0 neutral).
     pub gear_model: u8,
+    /// Gear reported by the vehicle.
     pub gear_measured: Option<u8>,
+    /// Modelled engine speed (rpm).
+    #[serde(deserialize_with = "nan_if_null")]
     pub engine_rpm_model: f64,
+    /// Measured engine speed (rpm).
     pub engine_rpm_measured: Option<f64>,
-    /// Fuel each effect adds now, by effect name (g/s).
-    pub effect_fuel_gps: std::collections::BTreeMap<&'static str, f64>,
+    /// Fuel each effect adds now (g/s), by effect name.
+    #[serde(default)]
+    pub effect_fuel_gps: EffectValues,
+    /// Predicted fuel rate with the unmeasured wind as tail wind (g/s).
+    #[serde(deserialize_with = "nan_if_null")]
     pub wind_band_low_gps: f64,
+    /// Predicted fuel rate with the unmeasured wind as head wind (g/s).
+    #[serde(deserialize_with = "nan_if_null")]
     pub wind_band_high_gps: f64,
-    /// Age of each input's latest sample, by input name (s); null if never seen.
-    pub age_s: std::collections::BTreeMap<&'static str, Option<f64>>,
+    /// Age of each input's latest sample (s), by input name; null if never seen.
+    #[serde(default)]
+    pub age_s: AgeValues,
+}
+
+/// Fuel per effect (g/s), indexed by [`Effect::index`]; a JSON object by effect name.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EffectValues(pub [f64; EFFECT_COUNT]);
+
+/// Age per input (s), indexed by [`Channel::index`]; a JSON object by input name.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AgeValues(pub [Option<f64>; CHANNEL_COUNT]);
+
+impl std::ops::Deref for EffectValues {
+    type Target = [f64; EFFECT_COUNT];
+    fn deref(&self) -> &Self::Target {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for EffectValues {
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        &mut self.0
+    }
+}
+
+impl std::ops::Deref for AgeValues {
+    type Target = [Option<f64>; CHANNEL_COUNT];
+    fn deref(&self) -> &Self::Target {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for AgeValues {
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        &mut self.0
+    }
 }
 
 impl StreamRecord {
-    /// The JSON-lines form.
+    /// The published form.
     pub fn to_json(&self) -> StreamJson {
         let e = &self.estimate;
         StreamJson {
             time_s: self.time_s,
+            elapsed_s: e.elapsed_s,
+            unix_time_s: self.unix_time_s,
             speed_kph: e.speed_mps * 3.6,
             fuel_measured_gps: e.fuel_measured_gps,
             fuel_predicted_gps: e.fuel_predicted_gps,
@@ -65,6 +166,7 @@ impl StreamRecord {
             fuel_measured_g: e.fuel_measured_g,
             fuel_predicted_g: e.fuel_predicted_g,
             fuel_predicted_matched_g: e.fuel_predicted_matched_g,
+            distance_km: e.distance_m / 1000.0,
             mpg_measured: e.mpg_measured,
             mpg_predicted: e.mpg_predicted,
             coolant_model_c: e.modelled.coolant_c,
@@ -79,82 +181,171 @@ impl StreamRecord {
             gear_measured: e.gear_measured,
             engine_rpm_model: e.engine_rpm_modelled,
             engine_rpm_measured: e.engine_rpm_measured,
-            effect_fuel_gps: Effect::ALL
-                .iter()
-                .map(|x| (x.name(), e.effect_fuel_gps[x.index()]))
-                .collect(),
+            effect_fuel_gps: EffectValues(e.effect_fuel_gps),
             wind_band_low_gps: e.wind_band_gps.0,
             wind_band_high_gps: e.wind_band_gps.1,
-            age_s: Channel::ALL
-                .iter()
-                .map(|c| (c.short(), self.ages_s[c.index()]))
-                .collect(),
+            age_s: AgeValues(self.ages_s),
         }
     }
 }
 
-/// Writes the estimate stream as CSV.
+/// One CSV cell: a number with the column's precision, empty where there is none.
+enum Cell {
+    Num(f64, usize),
+    Opt(Option<f64>, usize),
+    Int(Option<u8>),
+}
+
+impl StreamJson {
+    /// The CSV columns, in order: the fields of this type, each effect as `effect_NAME_gps`
+    /// and each input's age as `age_NAME_s`. The first 21 and the effect, band and age columns
+    /// are those of the first version, in its order; later fields follow.
+    pub fn csv_header() -> String {
+        let mut h = String::new();
+        Self::visit_columns(None, |name, _| {
+            if !h.is_empty() {
+                h.push(',');
+            }
+            h.push_str(&name);
+        });
+        h
+    }
+
+    /// Calls `f` with each column's name and, for a record, its cell. The one list of columns.
+    fn visit_columns(
+        r: Option<&StreamJson>,
+        mut f: impl FnMut(std::borrow::Cow<'static, str>, Option<Cell>),
+    ) {
+        use std::borrow::Cow::Borrowed;
+        macro_rules! col {
+            ($name:literal, $cell:expr) => {
+                f(Borrowed($name), r.map($cell))
+            };
+        }
+        col!("time_s", |r| Cell::Num(r.time_s, 2));
+        col!("speed_kph", |r| Cell::Num(r.speed_kph, 3));
+        col!("fuel_measured_gps", |r| Cell::Opt(r.fuel_measured_gps, 5));
+        col!("fuel_predicted_gps", |r| Cell::Num(r.fuel_predicted_gps, 5));
+        col!("residual_gps", |r| Cell::Opt(r.residual_gps, 5));
+        col!("fuel_measured_g", |r| Cell::Num(r.fuel_measured_g, 3));
+        col!("fuel_predicted_g", |r| Cell::Num(r.fuel_predicted_g, 3));
+        col!("mpg_measured", |r| Cell::Opt(r.mpg_measured, 3));
+        col!("mpg_predicted", |r| Cell::Opt(r.mpg_predicted, 3));
+        col!("coolant_model_c", |r| Cell::Num(r.coolant_model_c, 2));
+        col!("coolant_measured_c", |r| Cell::Opt(r.coolant_measured_c, 2));
+        col!("oil_model_c", |r| Cell::Num(r.oil_model_c, 2));
+        col!("oil_measured_c", |r| Cell::Opt(r.oil_measured_c, 2));
+        col!("trans_oil_model_c", |r| Cell::Num(r.trans_oil_model_c, 2));
+        col!("trans_oil_measured_c", |r| Cell::Opt(
+            r.trans_oil_measured_c,
+            2
+        ));
+        col!("catalyst_model_c", |r| Cell::Num(r.catalyst_model_c, 1));
+        col!("catalyst_measured_c", |r| Cell::Opt(
+            r.catalyst_measured_c,
+            1
+        ));
+        col!("gear_model", |r| Cell::Int(Some(r.gear_model)));
+        col!("gear_measured", |r| Cell::Int(r.gear_measured));
+        col!("engine_rpm_model", |r| Cell::Num(r.engine_rpm_model, 1));
+        col!("engine_rpm_measured", |r| Cell::Opt(
+            r.engine_rpm_measured,
+            1
+        ));
+        for e in Effect::ALL {
+            let name = format!("effect_{}_gps", e.name());
+            f(
+                name.into(),
+                r.map(|r| Cell::Num(r.effect_fuel_gps.0[e.index()], 5)),
+            );
+        }
+        col!("wind_band_low_gps", |r| Cell::Num(r.wind_band_low_gps, 5));
+        col!("wind_band_high_gps", |r| Cell::Num(r.wind_band_high_gps, 5));
+        for c in Channel::ALL {
+            let name = format!("age_{}_s", c.short());
+            f(name.into(), r.map(|r| Cell::Opt(r.age_s.0[c.index()], 2)));
+        }
+        col!("elapsed_s", |r| Cell::Num(r.elapsed_s, 2));
+        col!("unix_time_s", |r| Cell::Opt(r.unix_time_s, 3));
+        col!("distance_km", |r| Cell::Num(r.distance_km, 4));
+        col!("fuel_predicted_matched_g", |r| Cell::Num(
+            r.fuel_predicted_matched_g,
+            3
+        ));
+    }
+
+    /// Writes this record as one CSV row (without the newline) in the header's order. A
+    /// non-finite number is written as an empty cell, never as `NaN`.
+    pub fn write_csv_row(&self, w: &mut impl Write) -> std::io::Result<()> {
+        let mut first = true;
+        let mut res = Ok(());
+        Self::visit_columns(Some(self), |_, cell| {
+            if res.is_err() {
+                return;
+            }
+            let sep = if first { "" } else { "," };
+            first = false;
+            res = match cell {
+                Some(Cell::Num(v, p)) | Some(Cell::Opt(Some(v), p)) if v.is_finite() => {
+                    write!(w, "{sep}{v:.p$}")
+                }
+                Some(Cell::Int(Some(g))) => write!(w, "{sep}{g}"),
+                _ => write!(w, "{sep}"),
+            };
+        });
+        res
+    }
+}
+
+/// Writes the estimate stream as CSV, optionally with a last column naming the file each row
+/// came from (several files replayed into one stream).
 pub struct CsvStream<W: Write> {
     out: W,
+    file_column: bool,
 }
 
 impl<W: Write> CsvStream<W> {
     /// Writes the header and returns the writer.
-    pub fn new(mut out: W) -> std::io::Result<Self> {
-        let mut h = String::from(
-            "time_s,speed_kph,fuel_measured_gps,fuel_predicted_gps,residual_gps,fuel_measured_g,fuel_predicted_g,mpg_measured,mpg_predicted,\
-coolant_model_c,coolant_measured_c,oil_model_c,oil_measured_c,trans_oil_model_c,trans_oil_measured_c,catalyst_model_c,catalyst_measured_c,\
-gear_model,gear_measured,engine_rpm_model,engine_rpm_measured",
-        );
-        for e in Effect::ALL {
-            h.push_str(&format!(",effect_{}_gps", e.name()));
-        }
-        h.push_str(",wind_band_low_gps,wind_band_high_gps");
-        for c in Channel::ALL {
-            h.push_str(&format!(",age_{}_s", c.short()));
+    pub fn new(out: W) -> std::io::Result<Self> {
+        Self::start(out, false)
+    }
+
+    /// As [`CsvStream::new`], with a `file` column last; rows go in with
+    /// [`CsvStream::write_in_file`].
+    pub fn with_file_column(out: W) -> std::io::Result<Self> {
+        Self::start(out, true)
+    }
+
+    fn start(mut out: W, file_column: bool) -> std::io::Result<Self> {
+        let mut h = StreamJson::csv_header();
+        if file_column {
+            h.push_str(",file");
         }
         writeln!(out, "{h}")?;
-        Ok(CsvStream { out })
+        Ok(CsvStream { out, file_column })
     }
 
     /// Appends one record.
     pub fn write(&mut self, r: &StreamRecord) -> std::io::Result<()> {
-        let e = &r.estimate;
-        let o = |x: Option<f64>, prec: usize| x.map_or(String::new(), |v| format!("{v:.prec$}"));
-        let w = &mut self.out;
-        write!(
-            w,
-            "{:.2},{:.3},{},{:.5},{},{:.3},{:.3},{},{},{:.2},{},{:.2},{},{:.2},{},{:.1},{},{},{},{:.1},{}",
-            r.time_s,
-            e.speed_mps * 3.6,
-            o(e.fuel_measured_gps, 5),
-            e.fuel_predicted_gps,
-            o(e.residual_gps, 5),
-            e.fuel_measured_g,
-            e.fuel_predicted_g,
-            o(e.mpg_measured, 3),
-            o(e.mpg_predicted, 3),
-            e.modelled.coolant_c,
-            o(e.measured_coolant_c, 2),
-            e.modelled.oil_c,
-            o(e.measured_oil_c, 2),
-            e.modelled.trans_oil_c,
-            o(e.measured_trans_oil_c, 2),
-            e.modelled.catalyst_c,
-            o(e.measured_catalyst_c, 1),
-            e.gear_modelled,
-            e.gear_measured.map_or(String::new(), |g| g.to_string()),
-            e.engine_rpm_modelled,
-            o(e.engine_rpm_measured, 1),
-        )?;
-        for i in 0..EFFECT_COUNT {
-            write!(w, ",{:.5}", e.effect_fuel_gps[i])?;
+        self.write_json(&r.to_json(), None)
+    }
+
+    /// Appends one record with the file it came from (the `file` column; quoted as CSV needs).
+    pub fn write_in_file(&mut self, r: &StreamRecord, file: &str) -> std::io::Result<()> {
+        self.write_json(&r.to_json(), Some(file))
+    }
+
+    fn write_json(&mut self, j: &StreamJson, file: Option<&str>) -> std::io::Result<()> {
+        j.write_csv_row(&mut self.out)?;
+        if self.file_column {
+            let f = file.unwrap_or("");
+            if f.contains([',', '"', '\n', '\r']) {
+                write!(self.out, ",\"{}\"", f.replace('"', "\"\""))?;
+            } else {
+                write!(self.out, ",{f}")?;
+            }
         }
-        write!(w, ",{:.5},{:.5}", e.wind_band_gps.0, e.wind_band_gps.1)?;
-        for a in &r.ages_s {
-            write!(w, ",{}", o(*a, 2))?;
-        }
-        writeln!(w)
+        writeln!(self.out)
     }
 
     /// The writer underneath (to sync it).
@@ -166,5 +357,230 @@ gear_model,gear_measured,engine_rpm_model,engine_rpm_measured",
     pub fn finish(mut self) -> std::io::Result<W> {
         self.out.flush()?;
         Ok(self.out)
+    }
+}
+
+fn nan() -> f64 {
+    f64::NAN
+}
+
+/// serde_json writes NaN and infinities as `null`: read them back as NaN (shown as "—") rather
+/// than rejecting the whole line.
+fn nan_if_null<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+impl Serialize for EffectValues {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut m = s.serialize_map(Some(EFFECT_COUNT))?;
+        for e in Effect::ALL {
+            m.serialize_entry(e.name(), &self.0[e.index()])?;
+        }
+        m.end()
+    }
+}
+
+impl Serialize for AgeValues {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut m = s.serialize_map(Some(CHANNEL_COUNT))?;
+        for c in Channel::ALL {
+            m.serialize_entry(c.short(), &self.0[c.index()])?;
+        }
+        m.end()
+    }
+}
+
+/// Reads a JSON object of optional numbers by name into `out`, through `index` (the slot of a
+/// known name); unknown names are skipped, `null` objects read as empty.
+fn read_named<'de, D: Deserializer<'de>>(
+    d: D,
+    mut put: impl FnMut(&str, Option<f64>),
+) -> Result<(), D::Error> {
+    struct V<'a>(&'a mut dyn FnMut(&str, Option<f64>));
+    impl<'de> Visitor<'de> for V<'_> {
+        type Value = ();
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("an object of numbers by name")
+        }
+        fn visit_unit<E>(self) -> Result<(), E> {
+            Ok(())
+        }
+        fn visit_none<E>(self) -> Result<(), E> {
+            Ok(())
+        }
+        fn visit_some<D2: Deserializer<'de>>(self, d: D2) -> Result<(), D2::Error> {
+            d.deserialize_map(self)
+        }
+        fn visit_map<A: MapAccess<'de>>(self, mut m: A) -> Result<(), A::Error> {
+            while let Some((k, v)) = m.next_entry::<String, Option<f64>>()? {
+                (self.0)(&k, v);
+            }
+            Ok(())
+        }
+    }
+    d.deserialize_option(V(&mut put))
+}
+
+impl<'de> Deserialize<'de> for EffectValues {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let mut out = [0.0; EFFECT_COUNT];
+        read_named(d, |name, v| {
+            if let (Ok(e), Some(v)) = (Effect::parse(name), v) {
+                out[e.index()] = v;
+            }
+        })?;
+        Ok(EffectValues(out))
+    }
+}
+
+impl<'de> Deserialize<'de> for AgeValues {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let mut out = [None; CHANNEL_COUNT];
+        read_named(d, |name, v| {
+            if let Some(c) = Channel::ALL.iter().find(|c| c.short() == name) {
+                out[c.index()] = v.filter(|a| a.is_finite());
+            }
+        })?;
+        Ok(AgeValues(out))
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// A record with known, distinct values in every field.
+    pub(crate) fn known() -> StreamJson {
+        let mut effects = [0.0; EFFECT_COUNT];
+        for (i, v) in effects.iter_mut().enumerate() {
+            *v = 0.01 * (i as f64 + 1.0);
+        }
+        let mut ages = [None; CHANNEL_COUNT];
+        for (i, a) in ages.iter_mut().enumerate() {
+            *a = (i < 12).then_some(0.1 * (i as f64 + 1.0));
+        }
+        StreamJson {
+            time_s: 123.4,
+            elapsed_s: 23.4,
+            unix_time_s: Some(1_765_000_000.5),
+            speed_kph: 48.25,
+            fuel_measured_gps: Some(1.2345),
+            fuel_predicted_gps: 1.2,
+            residual_gps: Some(0.0345),
+            fuel_measured_g: 432.1,
+            fuel_predicted_g: 421.0,
+            fuel_predicted_matched_g: 420.0,
+            distance_km: 3.25,
+            mpg_measured: Some(26.5),
+            mpg_predicted: Some(27.25),
+            coolant_model_c: 88.0,
+            coolant_measured_c: Some(87.5),
+            oil_model_c: 92.0,
+            oil_measured_c: None,
+            trans_oil_model_c: 71.0,
+            trans_oil_measured_c: Some(70.0),
+            catalyst_model_c: 455.0,
+            catalyst_measured_c: Some(450.0),
+            gear_model: 4,
+            gear_measured: Some(5),
+            engine_rpm_model: 1520.0,
+            engine_rpm_measured: Some(1515.0),
+            effect_fuel_gps: EffectValues(effects),
+            wind_band_low_gps: 1.15,
+            wind_band_high_gps: 1.26,
+            age_s: AgeValues(ages),
+        }
+    }
+
+    #[test]
+    fn json_round_trips_through_the_one_type() {
+        let j = known();
+        let line = serde_json::to_string(&j).unwrap();
+        let back: StreamJson = serde_json::from_str(&line).unwrap();
+        assert_eq!(back, j);
+    }
+
+    /// Every CSV column is a JSON field (effects and ages as `effect_NAME_gps`, `age_NAME_s`)
+    /// with the same value to the column's precision, and every JSON field is a CSV column: the
+    /// two forms cannot drift apart.
+    #[test]
+    fn csv_columns_are_the_json_fields_with_their_values() {
+        let j = known();
+        let header = StreamJson::csv_header();
+        let mut row = Vec::new();
+        j.write_csv_row(&mut row).unwrap();
+        let row = String::from_utf8(row).unwrap();
+        let names: Vec<&str> = header.split(',').collect();
+        let cells: Vec<&str> = row.split(',').collect();
+        assert_eq!(names.len(), cells.len());
+        let v = serde_json::to_value(&j).unwrap();
+        let mut flat = serde_json::Map::new();
+        for (k, x) in v.as_object().unwrap() {
+            match k.as_str() {
+                "effect_fuel_gps" => {
+                    for (e, y) in x.as_object().unwrap() {
+                        flat.insert(format!("effect_{e}_gps"), y.clone());
+                    }
+                }
+                "age_s" => {
+                    for (c, y) in x.as_object().unwrap() {
+                        flat.insert(format!("age_{c}_s"), y.clone());
+                    }
+                }
+                _ => {
+                    flat.insert(k.clone(), x.clone());
+                }
+            }
+        }
+        assert_eq!(
+            flat.len(),
+            names.len(),
+            "as many JSON fields as CSV columns"
+        );
+        for (name, cell) in names.iter().zip(&cells) {
+            let want = flat
+                .get(*name)
+                .unwrap_or_else(|| panic!("CSV column {name} is not a JSON field"));
+            match want.as_f64() {
+                Some(x) => {
+                    let got: f64 = cell.parse().unwrap();
+                    assert!(
+                        (got - x).abs() <= 0.5e-2 * x.abs().max(1.0),
+                        "{name}: {got} vs {x}"
+                    );
+                }
+                None => assert_eq!(*cell, "", "{name} is empty when null"),
+            }
+        }
+        assert!(header.starts_with(
+            "time_s,speed_kph,fuel_measured_gps,fuel_predicted_gps,residual_gps,fuel_measured_g"
+        ));
+    }
+
+    #[test]
+    fn non_finite_numbers_are_empty_cells_and_the_file_column_is_quoted() {
+        let mut j = known();
+        j.fuel_predicted_gps = f64::NAN;
+        let mut row = Vec::new();
+        j.write_csv_row(&mut row).unwrap();
+        assert!(!String::from_utf8(row).unwrap().contains("NaN"));
+        let mut s = CsvStream::with_file_column(Vec::new()).unwrap();
+        s.write_json(&known(), Some("a,b.csv")).unwrap();
+        let text = String::from_utf8(s.finish().unwrap()).unwrap();
+        assert!(text.lines().next().unwrap().ends_with(",file"));
+        assert!(text.lines().nth(1).unwrap().ends_with(",\"a,b.csv\""));
+    }
+
+    #[test]
+    fn unknown_names_and_nulls_are_tolerated() {
+        let mut v = serde_json::to_value(known()).unwrap();
+        v["something_new"] = serde_json::json!([1, 2]);
+        v["effect_fuel_gps"]["flux_capacitor"] = serde_json::json!(9.0);
+        v["age_s"]["warp"] = serde_json::json!(1.0);
+        v["engine_rpm_model"] = serde_json::Value::Null;
+        v.as_object_mut().unwrap().remove("distance_km");
+        let j: StreamJson = serde_json::from_value(v).unwrap();
+        assert!(j.engine_rpm_model.is_nan() && j.distance_km.is_nan());
+        assert!((j.effect_fuel_gps.0.iter().sum::<f64>() - 0.28).abs() < 1e-12);
     }
 }

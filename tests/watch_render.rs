@@ -9,7 +9,7 @@ use fueltwin::model::Effect;
 use fueltwin::replay::{replay_trace, ReplayOptions};
 use fueltwin::signals::Channel;
 use fueltwin::sim::{simulate, to_trace, Cycle, Scenario};
-use fueltwin::stream::StreamJson;
+use fueltwin::stream::{AgeValues, EffectValues, StreamJson};
 use fueltwin::watch::{render, Link, Sample, ScreenInfo, WatchState};
 use ratatui::backend::TestBackend;
 use ratatui::Terminal;
@@ -40,6 +40,9 @@ fn known(t: f64) -> StreamJson {
         fuel_measured_g: 432.1,
         fuel_predicted_g: 420.0,
         fuel_predicted_matched_g: 420.0,
+        elapsed_s: t,
+        unix_time_s: None,
+        distance_km: 1.0,
         mpg_measured: Some(26.5),
         mpg_predicted: Some(27.25),
         coolant_model_c: 88.0,
@@ -54,16 +57,10 @@ fn known(t: f64) -> StreamJson {
         gear_measured: Some(5),
         engine_rpm_model: 1520.0,
         engine_rpm_measured: Some(1515.0),
-        effect_fuel_gps: Effect::ALL
-            .iter()
-            .map(|e| (e.name(), 0.01 * (e.index() as f64 + 1.0)))
-            .collect(),
+        effect_fuel_gps: EffectValues(std::array::from_fn(|i| 0.01 * (i as f64 + 1.0))),
         wind_band_low_gps: 1.15,
         wind_band_high_gps: 1.26,
-        age_s: Channel::ALL
-            .iter()
-            .map(|c| (c.short(), Some(0.1)))
-            .collect(),
+        age_s: AgeValues([Some(0.1); fueltwin::signals::CHANNEL_COUNT]),
     }
 }
 
@@ -75,10 +72,10 @@ fn known_state() -> WatchState {
     for k in 0..=900 {
         let mut j = known(33.4 + k as f64 * 0.1);
         if k == 900 {
-            j.age_s.insert(Channel::Gear.short(), Some(3.5));
-            j.age_s.insert(Channel::Ambient.short(), Some(9.0));
-            j.age_s.insert(Channel::Baro.short(), None);
-            j.age_s.remove(Channel::AcOn.short());
+            j.age_s[Channel::Gear.index()] = Some(3.5);
+            j.age_s[Channel::Ambient.index()] = Some(9.0);
+            j.age_s[Channel::Baro.index()] = None;
+            j.age_s[Channel::AcOn.index()] = None;
         }
         let line = serde_json::to_string(&j).unwrap();
         st.ingest(Sample::parse_line(&line).unwrap());
@@ -348,7 +345,9 @@ fn a_replayed_trip_shows_the_replay_summary() {
         assert!(has(&rows, &want), "no `{want}`:\n{text}");
     }
     // Effect names in the JSON are the fixed ones: nothing is dropped on the way.
-    let names: BTreeMap<_, _> = known(0.0).effect_fuel_gps;
+    let v = serde_json::to_value(known(0.0)).unwrap();
+    let names: BTreeMap<String, serde_json::Value> =
+        serde_json::from_value(v["effect_fuel_gps"].clone()).unwrap();
     assert_eq!(names.len(), 7);
 }
 

@@ -79,12 +79,20 @@ pub fn failure(kind: ExitKind, message: impl Into<String>) -> anyhow::Error {
     })
 }
 
-/// The exit status for `err`: the first [`Failure`] in its chain, else an I/O error anywhere in
-/// the chain (4), else 1.
+/// The exit status for `err`: the first [`Failure`] (or broken configuration) in its chain, else
+/// an I/O error anywhere in the chain (4), else 1.
 pub fn code_of(err: &anyhow::Error) -> i32 {
     for cause in err.chain() {
         if let Some(f) = cause.downcast_ref::<Failure>() {
             return f.kind.code();
+        }
+        // A configuration or signal map that does not check out (the key is named): a usage
+        // error, so that systemd does not restart a daemon whose configuration is broken.
+        if cause
+            .downcast_ref::<crate::signals::can_map::MapError>()
+            .is_some()
+        {
+            return ExitKind::Usage.code();
         }
     }
     if err

@@ -38,11 +38,11 @@ pub fn refuse_root(allowed: bool) -> anyhow::Result<()> {
     // SAFETY: geteuid has no preconditions and cannot fail.
     let euid = unsafe { libc::geteuid() };
     if euid == 0 && !allowed {
-        anyhow::bail!(
+        return Err(crate::cli::exit::usage(
             "fueltwin run: refusing to run as root. Run it as its own user (systemd/fueltwin.sysusers \
              and User=fueltwin in systemd/fueltwin.service), or, if you must, pass --allow-root \
-             or set daemon.allow_root = true"
-        );
+             or set daemon.allow_root = true",
+        ));
     }
     if euid == 0 {
         tracing::warn!("running as root (allowed by --allow-root or daemon.allow_root)");
@@ -82,23 +82,21 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
         .enable_all()
         .build()?;
     rt.block_on(async {
-        let sources = match &a.from_log {
-            Some(path) => {
-                let play = daemon::log_source::LogPlay {
-                    path: path.clone(),
-                    speed: a.speed,
-                    repeat: a.repeat,
-                };
-                tracing::info!(log = %path.display(), speed = a.speed, repeat = a.repeat, "frames from a candump log, not SocketCAN");
-                daemon::log_source::start(&play, &cfg.map)?
-            }
-            None => Vec::new(),
-        };
-        let opts = RunOptions {
-            sources,
+        let mut opts = RunOptions {
             notifier: Notifier::from_env(),
             ..Default::default()
         };
+        if let Some(path) = &a.from_log {
+            let play = daemon::log_source::LogPlay {
+                path: path.clone(),
+                speed: a.speed,
+                repeat: a.repeat,
+            };
+            tracing::info!(log = %path.display(), speed = a.speed, repeat = a.repeat, "frames from a candump log, not SocketCAN; steps in the log's time");
+            let feed = daemon::log_source::start(&play, &cfg.map, cfg.tick)?;
+            opts.sources = feed.sources;
+            opts.pace = Some(feed.pace);
+        }
         let report = daemon::run(cfg, opts, async {
             let s = shutdown::signal().await;
             tracing::info!("{s}: shutting down");
@@ -106,6 +104,12 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
         .await?;
         if let Some(p) = &report.csv {
             tracing::info!(steps = report.steps, csv = %p.display(), "done");
+        }
+        if let Some(path) = &a.from_log {
+            // The same summary as `replay` of the log prints.
+            let mut s = report.summary.clone();
+            s.file = path.display().to_string();
+            println!("{}", s.human());
         }
         Ok(())
     })

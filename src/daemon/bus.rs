@@ -23,6 +23,9 @@ use crate::signals::can_map::{BusDecoder, CanMap, FrameOutcome};
 pub enum BusEvent {
     /// A frame as the interface would deliver it.
     Frame(CanFrame),
+    /// A frame with its time on the source's clock (s): a played log's own time, so that what
+    /// the daemon computes does not depend on how fast the log is played.
+    TimedFrame(CanFrame, f64),
     /// The "interface" fails, as a read error would (the task backs off and carries on).
     Fail(&'static str),
 }
@@ -101,8 +104,9 @@ impl BusTask {
             .store(false, std::sync::atomic::Ordering::Relaxed);
     }
 
-    /// Handles one frame: count, decode, store.
-    fn on_frame(&mut self, frame: &CanFrame) {
+    /// Handles one frame: count, decode into the store, stamped `at_s` on the source's clock when the source
+    /// gives a time (a played log), else now on the daemon's clock.
+    fn on_frame(&mut self, frame: &CanFrame, at_s: Option<f64>) {
         inc(&self.health.frames);
         if frame.is_error() {
             let data = frame.data();
@@ -123,7 +127,7 @@ impl BusTask {
             inc(&self.health.own_frames);
             return;
         }
-        let now = self.clock.now_s();
+        let now = at_s.unwrap_or_else(|| self.clock.now_s());
         let outcome = {
             let mut store = self.store.lock().unwrap_or_else(PoisonError::into_inner);
             self.decoder.on_frame(now, frame, |s| store.put(s))
@@ -191,7 +195,10 @@ impl BusTask {
                         failed = false;
                         self.backoff.reset();
                     }
-                    self.on_frame(&f);
+                    self.on_frame(&f, None);
+                }
+                Some(BusEvent::TimedFrame(f, t)) => {
+                    self.on_frame(&f, Some(t));
                 }
                 Some(BusEvent::Fail(why)) => {
                     inc(&self.health.read_errors);
@@ -254,7 +261,7 @@ impl BusTask {
                                     self.backoff.reset();
                                 }
                                 match from_socketcan(&f) {
-                                    Some(frame) => self.on_frame(&frame),
+                                    Some(frame) => self.on_frame(&frame, None),
                                     None => inc(&self.health.decode_errors),
                                 }
                             }

@@ -58,6 +58,8 @@ pub struct RunOptions {
     pub can_out: Option<mpsc::Sender<CanFrame>>,
     /// systemd notifications.
     pub notifier: notify::Notifier,
+    /// Step in a played log's time ([`log_source`]); the run ends with the log.
+    pub pace: Option<log_source::LogPace>,
 }
 
 impl Default for RunOptions {
@@ -66,6 +68,7 @@ impl Default for RunOptions {
             sources: Vec::new(),
             can_out: None,
             notifier: notify::Notifier::none(),
+            pace: None,
         }
     }
 }
@@ -81,6 +84,8 @@ pub struct RunReport {
     pub csv: Option<PathBuf>,
     /// The last published step.
     pub last: Option<Arc<Published>>,
+    /// The totals, as `replay` prints them.
+    pub summary: crate::replay::Summary,
 }
 
 /// Queue lengths between the ticker and the publishers (steps).
@@ -229,8 +234,9 @@ pub async fn run(
         health_log: cfg.health_log,
         state,
         shutdown: trigger.subscribe(),
+        pace: opts.pace,
     };
-    let ticker_handle = tokio::spawn(ticker.run());
+    let mut ticker_handle = tokio::spawn(ticker.run());
     tracing::info!(
         config = cfg.origin.as_str(),
         vehicle = cfg.vehicle.name.as_str(),
@@ -244,10 +250,21 @@ pub async fn run(
     );
     notifier.send("READY=1");
 
-    stop.await;
+    // Until told to stop, or until the ticker ends by itself (a played log's end).
+    let ended = tokio::select! {
+        _ = stop => None,
+        r = &mut ticker_handle => Some(r),
+    };
     notifier.send("STOPPING=1");
     trigger.trigger();
-    let report = ticker_handle.await.unwrap_or_default();
+    let report = match ended {
+        Some(r) => {
+            tracing::info!("the log has ended: shutting down");
+            r
+        }
+        None => ticker_handle.await,
+    }
+    .unwrap_or_default();
     // The ticker has dropped its senders: publishers drain and flush.
     let deadline = Duration::from_secs(5);
     if let Some(h) = csv_handle {
@@ -270,5 +287,6 @@ pub async fn run(
         health,
         csv: csv_path,
         last: report.last,
+        summary: report.summary,
     })
 }

@@ -364,6 +364,7 @@ mod tests {
             step: 20,
             record: StreamRecord {
                 time_s: 1.0,
+                unix_time_s: None,
                 estimate: e,
                 ages_s: [None; CHANNEL_COUNT],
             },

@@ -15,12 +15,14 @@ use tokio::sync::mpsc;
 use tokio::time::{Instant, MissedTickBehavior};
 
 use crate::daemon::health::{inc, BusHealth, DaemonHealth, HealthSnapshot};
+use crate::daemon::log_source::LogPace;
 use crate::daemon::notify::Notifier;
 use crate::daemon::shutdown::Shutdown;
 use crate::daemon::store::{Clock, Snapshot, Store};
 use crate::estimator::{Estimator, EstimatorConfig, Mode};
 use crate::model::{Effect, Vehicle};
 use crate::persist::SavedState;
+use crate::replay::Summary;
 use crate::signals::Channel;
 use crate::stream::{StreamJson, StreamRecord};
 
@@ -73,12 +75,12 @@ pub struct Published {
     pub effects_on: u8,
 }
 
+/// The socket's JSON line: the one stream record, flattened, and the daemon's own fields beside
+/// it (never a field of the record again: a reader rejects a duplicate key).
 #[derive(Serialize)]
 struct Line<'a> {
     #[serde(flatten)]
     stream: StreamJson,
-    fuel_predicted_matched_g: f64,
-    distance_km: f64,
     state: EstimatorState,
     stale_inputs: &'a [&'static str],
     stuck_inputs: &'a [&'static str],
@@ -87,13 +89,10 @@ struct Line<'a> {
 
 impl Published {
     /// The JSON line (with its newline) of the socket stream: the fixed [`StreamJson`] fields
-    /// plus `state`, `stale_inputs`, `health` and a few extras.
+    /// plus `state`, `stale_inputs`, `stuck_inputs` and `health`.
     pub fn json_line(&self) -> String {
-        let e = &self.record.estimate;
         let line = Line {
             stream: self.record.to_json(),
-            fuel_predicted_matched_g: e.fuel_predicted_matched_g,
-            distance_km: e.distance_m / 1000.0,
             state: self.state,
             stale_inputs: &self.stale,
             stuck_inputs: &self.stuck,
@@ -124,6 +123,8 @@ pub struct TickerReport {
     pub steps: u64,
     /// The last step, if any.
     pub last: Option<Arc<Published>>,
+    /// The run's totals, accumulated as offline replay does ([`Summary::record`]).
+    pub summary: Summary,
 }
 
 /// The ticker task.
@@ -152,6 +153,8 @@ pub struct Ticker {
     pub state: Option<(mpsc::Sender<SavedState>, Duration)>,
     /// Shutdown.
     pub shutdown: Shutdown,
+    /// Steps in a played log's time instead of the interval (`run --from-log`); `None` live.
+    pub pace: Option<LogPace>,
 }
 
 impl Ticker {
@@ -166,7 +169,11 @@ impl Ticker {
             .iter()
             .filter(|e| self.vehicle.effects.enabled(**e))
             .fold(0u8, |acc, e| acc | (1 << e.index()));
-        let mut report = TickerReport::default();
+        let mut report = TickerReport {
+            summary: Summary::start("", &self.vehicle, 0),
+            ..Default::default()
+        };
+        let mut pace = self.pace.take();
         let mut last_now: Option<f64> = None;
         let mut last_ping = Instant::now();
         let ping_every = self.notifier.watchdog().map(|w| w / 2);
@@ -181,22 +188,42 @@ impl Ticker {
         let mut prev_state = EstimatorState::Starting;
         let mut said_waiting = false;
         loop {
-            tokio::select! {
-                _ = interval.tick() => {}
-                _ = self.shutdown.recv() => break,
-            }
+            // Live: the interval, on the monotonic clock. A played log: its own steps, each
+            // 100 ms of log time whatever the playback speed; the log's end ends the run.
+            let log_tick = match pace.as_mut() {
+                None => {
+                    tokio::select! {
+                        _ = interval.tick() => {}
+                        _ = self.shutdown.recv() => break,
+                    }
+                    None
+                }
+                Some(p) => {
+                    tokio::select! {
+                        t = p.ticks.recv() => match t {
+                            Some(t) => Some(t),
+                            None => break,
+                        },
+                        _ = self.shutdown.recv() => break,
+                    }
+                }
+            };
             if let Some(p) = ping_every {
                 if last_ping.elapsed() >= p {
                     self.notifier.send("WATCHDOG=1");
                     last_ping = Instant::now();
                 }
             }
-            let now = self.clock.now_s();
+            let now = log_tick.map_or_else(|| self.clock.now_s(), |t| t.t_s);
             let snap: Snapshot = self
                 .store
                 .lock()
                 .unwrap_or_else(PoisonError::into_inner)
                 .snapshot(now);
+            if let Some(p) = &pace {
+                // The log may go on: the snapshot of this step is taken.
+                let _ = p.ack.try_send(());
+            }
             let speed_fresh = snap.values[Channel::Speed.index()].is_some();
             if report.steps == 0 && !speed_fresh {
                 if !said_waiting {
@@ -207,6 +234,7 @@ impl Ticker {
                 continue;
             }
             let dt = match last_now {
+                _ if log_tick.is_some() => nominal,
                 Some(t) if now - t > 1.5 * nominal => {
                     inc(&self.health.overruns);
                     (now - t).min(1.0)
@@ -217,7 +245,7 @@ impl Ticker {
                 self.health.step_interval(now - t);
             }
             last_now = Some(now);
-            if let Some(sys) = system_unix_s() {
+            if let Some(sys) = system_unix_s().filter(|_| log_tick.is_none()) {
                 let jump = sys - (unix_offset_s + now);
                 if jump.abs() > CLOCK_JUMP_S {
                     inc(&self.health.clock_jumps);
@@ -229,6 +257,7 @@ impl Ticker {
                 }
             }
             let estimate = est.step(&snap.inputs(), dt);
+            report.summary.record(now, &estimate, dt);
             inc(&self.health.steps);
             last_ambient_c = estimate.ambient_c;
             if snap.stuck_mask != prev_stuck {
@@ -284,7 +313,8 @@ impl Ticker {
             let published = Arc::new(Published {
                 step: report.steps,
                 record: StreamRecord {
-                    time_s: unix_offset_s + now,
+                    time_s: log_tick.map_or(unix_offset_s + now, |t| t.unix_s),
+                    unix_time_s: Some(log_tick.map_or(unix_offset_s + now, |t| t.unix_s)),
                     estimate,
                     ages_s: snap.ages_s,
                 },
@@ -314,6 +344,7 @@ impl Ticker {
             }
             report.last = Some(published);
         }
+        report.summary.close();
         if let Some((tx, _)) = self.state.take() {
             if report.steps > 0 {
                 let now = self.clock.now_s();
@@ -340,4 +371,73 @@ fn system_unix_s() -> Option<f64> {
         .duration_since(UNIX_EPOCH)
         .ok()
         .map(|d| d.as_secs_f64())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimator::Inputs;
+    use crate::signals::CHANNEL_COUNT;
+
+    /// The seam that broke `watch` on the daemon's socket: the daemon's JSON line has each key
+    /// once, and `watch`'s reader takes it whole, health and stuck inputs included.
+    #[test]
+    fn the_daemons_line_reads_back_in_watch_with_no_key_twice() {
+        let v = crate::cli::resolve::vehicle(None).unwrap();
+        let mut est = Estimator::new(&v, EstimatorConfig::default());
+        let x = Inputs {
+            speed_mps: 15.0,
+            fuel_gps: Some(1.2),
+            ..Default::default()
+        };
+        est.step(&x, 0.1);
+        let e = est.step(&x, 0.1);
+        let p = Published {
+            step: 1,
+            record: StreamRecord {
+                time_s: 1_765_000_000.25,
+                unix_time_s: Some(1_765_000_000.25),
+                estimate: e,
+                ages_s: [Some(0.05); CHANNEL_COUNT],
+            },
+            state: EstimatorState::Degraded,
+            stale_mask: 0,
+            stale: vec!["gear"],
+            stuck: vec!["engine_rpm"],
+            health: HealthSnapshot::default(),
+            observer: true,
+            effects_on: 0,
+        };
+        let line = p.json_line();
+        assert!(line.ends_with('\n') && !line.trim_end().contains('\n'));
+        // serde_json::Value keeps the last of duplicate keys silently: count them by hand.
+        let mut keys = Vec::new();
+        let mut depth = 0;
+        let b = line.as_bytes();
+        let mut i = 0;
+        while i < b.len() {
+            match b[i] {
+                b'{' | b'[' => depth += 1,
+                b'}' | b']' => depth -= 1,
+                b'"' => {
+                    let end = i + 1 + line[i + 1..].find('"').unwrap();
+                    if depth == 1 && b.get(end + 1) == Some(&b':') {
+                        keys.push(&line[i + 1..end]);
+                    }
+                    i = end;
+                }
+                _ => {}
+            }
+            i += 1;
+        }
+        let mut sorted = keys.clone();
+        sorted.sort_unstable();
+        sorted.dedup();
+        assert_eq!(sorted.len(), keys.len(), "a key twice in {keys:?}");
+        let s = crate::watch::Sample::parse_line(line.trim_end()).expect("watch reads it");
+        assert_eq!(s.record, p.record.to_json());
+        assert_eq!(s.stuck_inputs, vec!["engine_rpm".to_string()]);
+        assert!(s.health.is_some());
+        assert!((s.distance_km - e.distance_m / 1000.0).abs() < 1e-12);
+    }
 }

@@ -20,6 +20,8 @@ pub struct Trace {
     pub warnings: Vec<String>,
     /// How many warnings there were in all.
     pub warning_count: usize,
+    /// Unix time of the trace's time 0 (s), where the source knows it (a candump log's stamps).
+    pub start_unix_s: Option<f64>,
     series: [Vec<(f64, f64)>; CHANNEL_COUNT],
 }
 

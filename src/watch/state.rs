@@ -164,7 +164,7 @@ impl WatchState {
                 measured_gps: s.fuel_measured_gps.filter(|x| x.is_finite()),
                 predicted_gps: s.fuel_predicted_gps,
                 band_gps: (s.wind_band_low_gps, s.wind_band_high_gps),
-                effect_gps: s.effect_fuel_gps,
+                effect_gps: s.effect_fuel_gps.0,
             });
             let keep_from = s.time_s - WINDOWS_S[WINDOWS_S.len() - 1];
             while self.history.front().is_some_and(|p| p.time_s < keep_from) {
@@ -211,7 +211,11 @@ impl WatchState {
     pub fn fuel_error_pct(&self) -> Option<f64> {
         let s = self.latest.as_ref()?;
         let measured = s.fuel_measured_g;
-        let predicted = s.fuel_predicted_matched_g.unwrap_or(s.fuel_predicted_g);
+        let predicted = if s.fuel_predicted_matched_g.is_finite() {
+            s.fuel_predicted_matched_g
+        } else {
+            s.fuel_predicted_g
+        };
         let e = 100.0 * (predicted - measured) / measured;
         (measured > 0.0 && e.is_finite()).then_some(e)
     }
@@ -341,36 +345,35 @@ mod tests {
     use crate::model::Effect;
 
     fn sample(t: f64, measured: Option<f64>, predicted: f64) -> Sample {
-        Sample {
-            time_s: t,
-            speed_kph: 50.0,
-            fuel_measured_gps: measured,
-            fuel_predicted_gps: predicted,
-            residual_gps: measured.map(|m| m - predicted),
-            fuel_measured_g: 100.0,
-            fuel_predicted_g: 110.0,
-            fuel_predicted_matched_g: None,
-            mpg_measured: Some(25.0),
-            mpg_predicted: Some(24.0),
-            coolant_model_c: 90.0,
-            coolant_measured_c: Some(89.0),
-            oil_model_c: 95.0,
-            oil_measured_c: None,
-            trans_oil_model_c: 80.0,
-            trans_oil_measured_c: None,
-            catalyst_model_c: 500.0,
-            catalyst_measured_c: None,
-            gear_model: 3,
-            gear_measured: Some(3),
-            engine_rpm_model: 1800.0,
-            engine_rpm_measured: Some(1790.0),
-            effect_fuel_gps: [0.0; EFFECT_COUNT],
-            wind_band_low_gps: predicted - 0.05,
-            wind_band_high_gps: predicted + 0.07,
-            age_s: [Some(0.0); CHANNEL_COUNT],
-            stuck_inputs: Vec::new(),
-            health: None,
-        }
+        let mut j = crate::stream::tests::known();
+        j.time_s = t;
+        j.elapsed_s = t;
+        j.speed_kph = 50.0;
+        j.fuel_measured_gps = measured;
+        j.fuel_predicted_gps = predicted;
+        j.residual_gps = measured.map(|m| m - predicted);
+        j.fuel_measured_g = 100.0;
+        j.fuel_predicted_g = 110.0;
+        j.fuel_predicted_matched_g = f64::NAN;
+        j.mpg_measured = Some(25.0);
+        j.mpg_predicted = Some(24.0);
+        j.coolant_model_c = 90.0;
+        j.coolant_measured_c = Some(89.0);
+        j.oil_model_c = 95.0;
+        j.oil_measured_c = None;
+        j.trans_oil_model_c = 80.0;
+        j.trans_oil_measured_c = None;
+        j.catalyst_model_c = 500.0;
+        j.catalyst_measured_c = None;
+        j.gear_model = 3;
+        j.gear_measured = Some(3);
+        j.engine_rpm_model = 1800.0;
+        j.engine_rpm_measured = Some(1790.0);
+        j.effect_fuel_gps = crate::stream::EffectValues([0.0; EFFECT_COUNT]);
+        j.wind_band_low_gps = predicted - 0.05;
+        j.wind_band_high_gps = predicted + 0.07;
+        j.age_s = crate::stream::AgeValues([Some(0.0); CHANNEL_COUNT]);
+        Sample::from(&j)
     }
 
     #[test]
@@ -419,7 +422,7 @@ mod tests {
         st.ingest(sample(1.0, Some(1.10), 1.0));
         assert!((st.fuel_error_pct().unwrap() - 10.0).abs() < 1e-9);
         let mut s = sample(1.1, Some(1.10), 1.0);
-        s.fuel_predicted_matched_g = Some(95.0);
+        s.fuel_predicted_matched_g = 95.0;
         st.ingest(s);
         assert!(
             (st.fuel_error_pct().unwrap() + 5.0).abs() < 1e-9,
