@@ -415,3 +415,76 @@ fn refuses_root_unless_told_and_check_config_names_every_source() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `run --from-log` steps in the log's time: at 1×, 10× and 50× the daemon's totals are those of
+/// `replay` of the same log (within 0.5 %; in fact to the step), the same number of steps is
+/// written, and without `--loop` the run ends by itself at the end of the log with replay's
+/// summary. (Before, the daemon stepped 100 ms of wall clock while a 10× log advanced a second:
+/// half the fuel.)
+#[test]
+fn live_totals_do_not_depend_on_playback_speed() {
+    let dir = tmpdir("speeds");
+    let log = dir.join("trip.log");
+    std::fs::write(&log, common::trip_candump(40)).unwrap();
+    let vehicle = resolve::vehicle(None).unwrap();
+    let trace =
+        fueltwin::replay::load_trace(&log, &fueltwin::signals::ColumnMap::canonical(), &vehicle)
+            .unwrap();
+    let offline = replay_trace(&trace, &vehicle, &ReplayOptions::default(), |_| {});
+    let bin = env!("CARGO_BIN_EXE_fueltwin");
+    for speed in ["1", "10", "50"] {
+        let run_dir = dir.join(format!("x{speed}"));
+        std::fs::create_dir_all(&run_dir).unwrap();
+        let cfg = run_dir.join("ft.toml");
+        std::fs::write(&cfg, config_text(&run_dir, "", ("can0", "can1"))).unwrap();
+        let t = Instant::now();
+        let out = std::process::Command::new(bin)
+            .args(["run", "--allow-root", "--config"])
+            .arg(&cfg)
+            .arg("--from-log")
+            .arg(&log)
+            .args(["--speed", speed])
+            .output()
+            .unwrap();
+        let wall = t.elapsed().as_secs_f64();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{speed}×: {stderr}");
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            stdout.contains(&format!("({} steps)", offline.steps)),
+            "{speed}×: replay's summary with its step count {}:\n{stdout}",
+            offline.steps
+        );
+        let csv = std::fs::read_dir(&run_dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .find(|p| p.extension().is_some_and(|x| x == "csv"))
+            .expect("the CSV log");
+        let text = std::fs::read_to_string(&csv).unwrap();
+        let mut rows = text.lines();
+        let header: Vec<&str> = rows.next().unwrap().split(',').collect();
+        let last: Vec<&str> = text.lines().last().unwrap().split(',').collect();
+        let col = |name: &str| -> f64 {
+            let i = header.iter().position(|h| *h == name).unwrap();
+            last[i].parse().unwrap()
+        };
+        let (m, p) = (col("fuel_measured_g"), col("fuel_predicted_g"));
+        let rel = |a: f64, b: f64| 100.0 * (a - b) / b;
+        println!(
+            "{speed:>2}×: {wall:5.1} s wall, {} rows, measured {m:.3} g ({:+.3} %), predicted {p:.3} g ({:+.3} %) against replay",
+            text.lines().count() - 1,
+            rel(m, offline.fuel_measured_g),
+            rel(p, offline.fuel_predicted_g)
+        );
+        assert_eq!(text.lines().count() - 1, offline.steps as usize, "{speed}×");
+        assert!(rel(m, offline.fuel_measured_g).abs() < 0.5, "{speed}×");
+        assert!(rel(p, offline.fuel_predicted_g).abs() < 0.5, "{speed}×");
+        assert!(
+            (col("elapsed_s") - offline.duration_s).abs() < 0.101,
+            "{speed}×: elapsed_s {} runs in log time ({} s in the replay)",
+            col("elapsed_s"),
+            offline.duration_s
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -3,7 +3,14 @@
 //! pause, the window keys, a marker, a resize, quitting, a panic, and that the shell gets its
 //! terminal back (cooked mode: `icanon`, `echo`).
 //!
+//! A second test runs the journey a logger user takes: the daemon (`run --from-log`, a candump
+//! log played in its own time) publishing on its socket, and `watch --socket` reading it in
+//! tmux, started before the daemon (so it retries), its totals checked against the offline
+//! replay of the same log.
+//!
 //! Needs tmux; without it the test says SKIPPED loudly and passes (CI installs tmux).
+
+mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -427,5 +434,139 @@ fn watch_replay_under_tmux() {
     assert_terminal_sane(&tm);
     drop(tm);
 
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The first 130 s of UDDS as a speed trace `simulate --cycle` takes (cycSecs, cycMps).
+fn udds_head(dir: &Path, seconds: usize) -> PathBuf {
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/data/cycles/udds.csv"))
+            .unwrap();
+    let head: Vec<&str> = text.lines().take(seconds + 2).collect();
+    let p = dir.join("udds-head.csv");
+    std::fs::write(&p, head.join("\n") + "\n").unwrap();
+    p
+}
+
+/// The number after `label` on the screen, as f64.
+fn number_after(screen: &str, label: &str) -> f64 {
+    let t = after(screen, label);
+    t.parse()
+        .unwrap_or_else(|_| panic!("`{t}` after `{label}` is not a number:\n{screen}"))
+}
+
+#[test]
+fn watch_reads_the_daemons_socket_under_tmux() {
+    if !tmux_available() {
+        eprintln!("\n*** SKIPPED watch_reads_the_daemons_socket_under_tmux: tmux is not installed (apt-get install tmux) ***\n");
+        println!("SKIPPED: tmux not installed");
+        return;
+    }
+    let dir = tmp_dir("socket");
+    let bin = env!("CARGO_BIN_EXE_fueltwin");
+    let wait = Duration::from_secs(30);
+    let cycle = udds_head(&dir, 130);
+    let log = dir.join("trip.log");
+    let out = Command::new(bin)
+        .args([
+            "simulate",
+            "--cycle",
+            cycle.to_str().unwrap(),
+            "--start-c=20",
+        ])
+        .arg("--out")
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let vehicle = resolve::vehicle(None).unwrap();
+    let trace = load_trace(&log, &ColumnMap::canonical(), &vehicle).unwrap();
+    let offline = replay_trace(&trace, &vehicle, &ReplayOptions::default(), |_| {});
+
+    let sock = dir.join("est.sock");
+    let cfg = dir.join("ft.toml");
+    std::fs::write(
+        &cfg,
+        common::config_text(
+            ("can0", "can1"),
+            &format!("socket = \"{}\"\nsocket_mode = \"0600\"", sock.display()),
+            &format!(
+                "state_file = \"{}\"\nallow_root = true",
+                dir.join("state.toml").display()
+            ),
+        ),
+    )
+    .unwrap();
+
+    // watch first: it waits and retries until the daemon's socket is there.
+    let tm = Tmux::start("socket", 120, 40, &dir);
+    tm.type_text(&format!("{bin} watch --socket {}", sock.display()), true);
+    tm.wait_for("watch retrying", wait, |s| {
+        s.contains("retrying") || s.contains("connecting")
+    });
+    let mut daemon = Command::new(bin)
+        .args(["run", "--config", cfg.to_str().unwrap(), "--from-log"])
+        .arg(&log)
+        .args(["--speed", "10"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let s = tm.wait_for("live estimates", wait, |s| {
+        s.contains("LIVE") && !s.contains("waiting for the first estimate")
+    });
+    assert!(
+        !s.contains("bad line"),
+        "every line of the daemon reads:\n{s}"
+    );
+    for p in [
+        "fuel g/s, last 60 s",
+        " trip ",
+        "fuel per effect now",
+        "signal age",
+    ] {
+        assert!(s.contains(p), "no `{p}`:\n{s}");
+    }
+    // The log ends (13 s at 10×): the daemon ends by itself and watch says so.
+    let out = daemon.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success(),
+        "the daemon ends with the log: {stderr}"
+    );
+    let summary = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        summary.contains("fuel        measured"),
+        "replay's summary: {summary}"
+    );
+    let s = tm.wait_for("the link to drop", wait, |s| s.contains("retrying"));
+    assert!(!s.contains("bad line"), "{s}");
+    let measured = number_after(&s, "fuel  measured");
+    let lines: Vec<&str> = s.lines().collect();
+    let k = lines
+        .iter()
+        .position(|l| l.contains("fuel  measured"))
+        .unwrap();
+    let predicted: f64 = after(lines[k + 1], "predicted").parse().unwrap();
+    let rel = |a: f64, b: f64| 100.0 * (a - b).abs() / b;
+    println!(
+        "watch on the daemon's socket: measured {measured:.1} g (replay {:.1}), predicted {predicted:.1} g (replay {:.1})",
+        offline.fuel_measured_g, offline.fuel_predicted_g
+    );
+    assert!(rel(measured, offline.fuel_measured_g) < 0.5, "{s}");
+    assert!(rel(predicted, offline.fuel_predicted_g) < 0.5, "{s}");
+    tm.type_text("q", false);
+    tm.wait_for("the prompt after q", wait, |s| {
+        s.lines()
+            .filter(|l| l.starts_with(PROMPT.trim_end()))
+            .count()
+            >= 2
+    });
+    assert_terminal_sane(&tm);
+    drop(tm);
     let _ = std::fs::remove_dir_all(&dir);
 }
