@@ -45,6 +45,11 @@ done
 qemu="$(command -v qemu-system-x86_64)" || die "qemu-system-x86_64 not found (run .ci/vcan-setup.sh)"
 [[ -f "$cache/ready" && -f "$cache/vmlinux" && -f "$cache/initramfs.cpio" ]] ||
     die "no VM prepared in $cache (run tests/vcan/setup-vm.sh)"
+# A VM built from an older init.sh or setup-vm.sh (say, before /tmp became the host's) would fail
+# in ways that hide the cause: the stamp holds the recipe's hash, as setup-vm.sh computes it.
+recipe="$(cat "$here/setup-vm.sh" "$here/init.sh" | sha256sum | cut -c1-16)"
+grep -qx "recipe=$recipe" "$cache/ready" ||
+    die "the VM in $cache was built from another setup-vm.sh or init.sh: rerun tests/vcan/setup-vm.sh"
 
 binary="$1"
 shift

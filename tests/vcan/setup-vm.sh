@@ -24,8 +24,9 @@ force=0
 
 # Modules the VM loads (dependencies are added from modules.dep). CAN core, raw and broadcast
 # manager sockets, vcan and vxcan; virtio PCI transport, the 9p filesystem, virtio-rng (so that
-# getrandom, which every Rust HashMap asks, never waits for entropy).
-modules=(can can-raw can-bcm can-gw vcan vxcan virtio_pci 9pnet_virtio 9p virtio-rng)
+# getrandom, which every Rust HashMap asks, never waits for entropy), overlay (the host's /tmp
+# and /run with the VM's writes kept in memory, so that a checkout under /tmp works).
+modules=(can can-raw can-bcm can-gw vcan vxcan virtio_pci 9pnet_virtio 9p virtio-rng overlay)
 
 die() { echo "setup-vm: $*" >&2; exit 1; }
 for tool in apt-get apt-cache dpkg xz cpio; do
