@@ -12,9 +12,15 @@
 //! interfaces, classic, extended, remote and FD frames, isolation between the interfaces,
 //! filters, a burst read while it is sent, an MTU change, an interface taken down and up
 //! (errors, then recovery) and one deleted and made again.
+//!
+//! `vm_runs_a_checkout_under_tmp` checks the VM itself where the checkout lies under `/tmp` (a
+//! common place to clone): the VM once mounted a fresh tmpfs there, which hid the checkout's
+//! binaries and the run's command script (exit 127 inside the VM).
 
 mod vcan_common;
 
+use std::path::Path;
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use socketcan::id::FdFlags;
@@ -64,6 +70,111 @@ fn vcan_selftest() {
         checks.len(),
         start.elapsed().as_secs_f64()
     );
+}
+
+/// A throwaway checkout layout under `/tmp`: the VM scripts in `tests/vcan/`, the VM cache in
+/// `target/vcan-vm/` (so the run's command script lands under `/tmp` too), a data file and a
+/// probe script; the probe runs in the VM from there, as a test binary of a checkout under `/tmp`
+/// would, and must see its directory, its data and vcan0, and write to the work dir and `/tmp`.
+#[test]
+fn vm_runs_a_checkout_under_tmp() {
+    const NAME: &str = "vm_runs_a_checkout_under_tmp";
+    if std::env::var("FUELTWIN_VCAN").as_deref() == Ok("0") {
+        vcan_common::skip(NAME, "FUELTWIN_VCAN=0");
+        return;
+    }
+    if let Err(why) = vcan_common::vm_available() {
+        if vcan_common::native_vcan_works() {
+            // The vcan tests run natively here; the VM is not what they need.
+            println!("{NAME}: no VM ({why}), vcan tests run natively: nothing to check");
+        } else {
+            vcan_common::skip(NAME, &format!("no VM (run tests/vcan/setup-vm.sh; {why})"));
+        }
+        return;
+    }
+    // Under /tmp itself, not temp_dir(): TMPDIR may point elsewhere, and /tmp is the point.
+    let root = Path::new("/tmp").join(format!("fueltwin-vm-tmp-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let checkout = root.join("checkout");
+    let scripts = checkout.join("tests/vcan");
+    let cache = checkout.join("target/vcan-vm");
+    std::fs::create_dir_all(&scripts).expect("make the checkout under /tmp");
+    std::fs::create_dir_all(&cache).expect("make its VM cache");
+    let repo = vcan_common::repo_dir();
+    for f in ["run-in-vm.sh", "setup-vm.sh", "init.sh"] {
+        // (run-in-vm.sh checks the VM's stamp against setup-vm.sh and init.sh beside it)
+        std::fs::copy(repo.join("tests/vcan").join(f), scripts.join(f)).expect("copy VM script");
+    }
+    let vm = vcan_common::vm_dir();
+    std::fs::copy(vm.join("ready"), cache.join("ready")).expect("copy the VM stamp");
+    for f in ["vmlinux", "initramfs.cpio"] {
+        // Read by qemu on the host: links will do.
+        std::os::unix::fs::symlink(vm.join(f), cache.join(f)).expect("link the VM image");
+    }
+    std::fs::write(checkout.join("data.txt"), "data under /tmp\n").expect("write data");
+    let probe = checkout.join("probe.sh");
+    // Written in the VM to a host dir under /tmp: must work, and stay in the VM.
+    let scratch = root.join("scratch.txt");
+    std::fs::write(
+        &probe,
+        format!(
+            "#!/bin/sh\nset -e\n\
+             echo \"probe: cwd $(pwd)\"\n\
+             cat data.txt\n\
+             ip link show vcan0 >/dev/null\n\
+             echo scratch >{}\n\
+             echo \"work ok\" >\"$FUELTWIN_VCAN_WORK/result.txt\"\n",
+            scratch.display()
+        ),
+    )
+    .expect("write probe");
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&probe, std::fs::Permissions::from_mode(0o755)).expect("chmod");
+    let work = root.join("work");
+    std::fs::create_dir_all(&work).expect("make the work dir");
+
+    let start = Instant::now();
+    let out = Command::new("bash")
+        .arg(scripts.join("run-in-vm.sh"))
+        .arg("--work")
+        .arg(&work)
+        .arg("./probe.sh")
+        .current_dir(&checkout)
+        .env_remove("FUELTWIN_VM_DIR") // the cache is the checkout's, under /tmp
+        .output()
+        .expect("start run-in-vm.sh");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for line in text.lines() {
+        println!("[vm] {line}");
+    }
+    println!(
+        "{NAME}: {} in {:.1} s",
+        out.status,
+        start.elapsed().as_secs_f64()
+    );
+    let where_ = format!("(kept: {})", root.display());
+    assert!(out.status.success(), "probe failed in the VM {where_}");
+    assert!(
+        text.contains(&format!("probe: cwd {}", checkout.display())),
+        "probe ran elsewhere {where_}"
+    );
+    assert!(text.contains("data under /tmp"), "data not read {where_}");
+    assert_eq!(
+        std::fs::read_to_string(work.join("result.txt"))
+            .ok()
+            .as_deref(),
+        Some("work ok\n"),
+        "work dir not written {where_}"
+    );
+    assert!(
+        !scratch.exists(),
+        "the VM's /tmp writes reached the host {where_}"
+    );
+    std::fs::remove_dir_all(&root).expect("clean up under /tmp");
 }
 
 fn std_id(id: u16) -> StandardId {

@@ -115,7 +115,9 @@ pub fn in_vcan_env_or_reexec(test_name: &str) -> Option<VcanEnv> {
     None
 }
 
-fn skip(test_name: &str, why: &str) {
+/// Reports a vcan test as skipped, loudly (past the output capture), or fails it when
+/// `FUELTWIN_VCAN_REQUIRED=1`: a skip must never pass unseen.
+pub fn skip(test_name: &str, why: &str) {
     let line = format!("SKIPPED: {test_name}: {why}");
     if std::env::var("FUELTWIN_VCAN_REQUIRED").as_deref() == Ok("1") {
         panic!("{line}, and FUELTWIN_VCAN_REQUIRED=1");
