@@ -6,7 +6,8 @@
 #
 # Inside the VM: vcan0 and vcan1 exist and are up; the host's root is mounted read-only over 9p
 # (so target/ binaries, /lib, /usr, ip, canplayer are all there at their usual paths), with fresh
-# /proc, /sys, /dev, /tmp and /run; the work dir (default: a fresh dir of this run) is mounted
+# /proc, /sys, /dev and /run, and the host's /tmp under an overlay whose writes stay in the VM's
+# memory (so a checkout under /tmp works like any other); the work dir (default: a fresh dir of this run) is mounted
 # read-write at the same path as on the host. The command runs as root in the host's current
 # directory with FUELTWIN_VCAN=1, FUELTWIN_VCAN_VM=1 and FUELTWIN_VCAN_WORK=<work dir>, plus the
 # host's RUST_*, CARGO_* and FUELTWIN_* variables and those named in FUELTWIN_VM_ENV (space

@@ -32,8 +32,10 @@
 //! Notes for test writers:
 //! - Inside the VM the host's root is mounted read-only: `env!("CARGO_BIN_EXE_fueltwin")`,
 //!   `ip`, `canplayer`, `candump` and files under the repository work at their usual paths;
-//!   write only to [`VcanEnv::work_dir`] (kept on the host: read-write 9p) or `/tmp` (tmpfs,
-//!   gone with the VM). The current directory is the one the test started in.
+//!   write only to [`VcanEnv::work_dir`] (kept on the host: read-write 9p) or `/tmp` (the
+//!   host's, under an overlay: writes stay in the VM's memory and go with it). The current
+//!   directory is the one the test started in. The checkout may lie anywhere, `/tmp` included
+//!   (`vm_runs_a_checkout_under_tmp` in `tests/vcan_harness.rs` checks that).
 //! - Read while you send: a raw socket's receive buffer holds a few hundred frames, and the
 //!   kernel drops what does not fit. Start a [`Collector`] before sending and pace bursts with
 //!   [`send_paced`].
