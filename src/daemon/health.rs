@@ -145,6 +145,10 @@ pub struct DaemonHealth {
     pub readers_dropped: AtomicU64,
     /// Records the CSV writer could not take in time (it was stalled).
     pub csv_dropped: AtomicU64,
+    /// Records the socket hub could not take in time (its queue was full).
+    pub socket_dropped: AtomicU64,
+    /// Records the CAN publisher could not take in time (its queue was full).
+    pub can_dropped: AtomicU64,
     /// CSV write errors.
     pub csv_errors: AtomicU64,
     /// CAN frames transmitted.
@@ -229,6 +233,10 @@ pub struct HealthSnapshot {
     pub readers_dropped: u64,
     /// CSV records dropped.
     pub csv_dropped: u64,
+    /// Records the socket hub could not take.
+    pub socket_dropped: u64,
+    /// Records the CAN publisher could not take.
+    pub can_dropped: u64,
     /// CSV write errors.
     pub csv_errors: u64,
     /// CAN frames sent.
@@ -261,6 +269,8 @@ impl HealthSnapshot {
             readers: g(&d.readers),
             readers_dropped: g(&d.readers_dropped),
             csv_dropped: g(&d.csv_dropped),
+            socket_dropped: g(&d.socket_dropped),
+            can_dropped: g(&d.can_dropped),
             csv_errors: g(&d.csv_errors),
             can_tx: g(&d.can_tx),
             can_tx_errors: g(&d.can_tx_errors),

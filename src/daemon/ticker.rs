@@ -328,7 +328,9 @@ impl Ticker {
             });
             report.steps += 1;
             if let Some(tx) = &self.outputs.socket {
-                let _ = tx.try_send(Arc::clone(&published));
+                if tx.try_send(Arc::clone(&published)).is_err() {
+                    inc(&self.health.socket_dropped);
+                }
             }
             if let Some(tx) = &self.outputs.csv {
                 if tx.try_send(Arc::clone(&published)).is_err() {
@@ -336,7 +338,9 @@ impl Ticker {
                 }
             }
             if let Some(tx) = &self.outputs.can {
-                let _ = tx.try_send(Arc::clone(&published));
+                if tx.try_send(Arc::clone(&published)).is_err() {
+                    inc(&self.health.can_dropped);
+                }
             }
             if !self.health_log.is_zero() && last_health_log.elapsed() >= self.health_log {
                 last_health_log = Instant::now();
@@ -439,5 +443,66 @@ mod tests {
         assert_eq!(s.stuck_inputs, vec!["engine_rpm".to_string()]);
         assert!(s.health.is_some());
         assert!((s.distance_km - e.distance_m / 1000.0).abs() < 1e-12);
+    }
+
+    /// A publisher that stops taking records costs the estimator nothing and every record it
+    /// missed is counted: a socket hub and a CAN publisher whose queues stay full (one place
+    /// each, never read) see one record and miss the other nine of ten steps of a played log.
+    #[tokio::test]
+    async fn records_a_stalled_publisher_misses_are_counted() {
+        use crate::daemon::log_source::{LogPace, LogTick};
+        use crate::daemon::shutdown::ShutdownTrigger;
+        use crate::signals::sample::Sample as InputSample;
+        let v = crate::cli::resolve::vehicle(None).unwrap();
+        let mut store = Store::new([3.0; CHANNEL_COUNT], [0.0; CHANNEL_COUNT], {
+            let mut c = [false; CHANNEL_COUNT];
+            c[Channel::Speed.index()] = true;
+            c
+        });
+        for k in 0..=10 {
+            store.put(InputSample {
+                channel: Channel::Speed,
+                priority: 0,
+                t_s: k as f64 * 0.1,
+                value: 10.0,
+            });
+        }
+        let (sock_tx, _sock_rx) = mpsc::channel(1);
+        let (can_tx, _can_rx) = mpsc::channel(1);
+        let (tick_tx, ticks) = mpsc::channel(16);
+        let (ack, ack_rx) = std::sync::mpsc::sync_channel(16);
+        for k in 0..10 {
+            let t_s = 0.05 + k as f64 * 0.1;
+            tick_tx.try_send(LogTick { t_s, unix_s: t_s }).unwrap();
+        }
+        drop(tick_tx);
+        let health = Arc::new(DaemonHealth::default());
+        let trigger = ShutdownTrigger::new();
+        let ticker = Ticker {
+            vehicle: v,
+            config: EstimatorConfig::default(),
+            tick: Duration::from_millis(100),
+            store: Arc::new(Mutex::new(store)),
+            clock: Clock::new(),
+            buses: Vec::new(),
+            health: Arc::clone(&health),
+            outputs: Outputs {
+                socket: Some(sock_tx),
+                csv: None,
+                can: Some(can_tx),
+            },
+            notifier: Arc::new(Notifier::none()),
+            health_log: Duration::ZERO,
+            state: None,
+            shutdown: trigger.subscribe(),
+            pace: Some(LogPace { ticks, ack }),
+        };
+        let report = ticker.run().await;
+        assert_eq!(report.steps, 10);
+        assert_eq!(ack_rx.try_iter().count(), 10, "every tick acknowledged");
+        use std::sync::atomic::Ordering::Relaxed;
+        assert_eq!(health.socket_dropped.load(Relaxed), 9);
+        assert_eq!(health.can_dropped.load(Relaxed), 9);
+        assert_eq!(report.summary.steps, 10);
     }
 }
