@@ -508,7 +508,7 @@ fn watch_reads_the_daemons_socket_under_tmux() {
     tm.wait_for("watch retrying", wait, |s| {
         s.contains("retrying") || s.contains("connecting")
     });
-    let mut daemon = Command::new(bin)
+    let daemon = Command::new(bin)
         .args(["run", "--config", cfg.to_str().unwrap(), "--from-log"])
         .arg(&log)
         .args(["--speed", "10"])
