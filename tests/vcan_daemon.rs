@@ -684,3 +684,99 @@ fn faults_are_counted_the_step_holds_and_nothing_leaks() {
     // vcan0 also carries the replayed log; none of its identifiers are fueltwin's.
     assert_eq!(n0, 0, "nothing on the vehicle bus");
 }
+
+/// The guard against transmitting on the vehicle bus compares devices, not names: with vcan0
+/// given an alternative name (`ip link property add dev vcan0 altname vehbus`),
+/// `publish.can.interface = "vehbus"` is refused by `check-config` (exit 2, naming vcan0), and a
+/// name that becomes vcan0's alternative name only after the daemon started is refused when the
+/// output is opened: not one of fueltwin's frames reaches vcan0.
+#[test]
+fn an_alternative_name_of_the_vehicle_bus_is_the_vehicle_bus() {
+    let Some(env) = vcan_common::in_vcan_env_or_reexec(
+        "an_alternative_name_of_the_vehicle_bus_is_the_vehicle_bus",
+    ) else {
+        return;
+    };
+    let dir = env.work_path("altname");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    env.ip(&[
+        "link", "property", "add", "dev", "vcan0", "altname", "vehbus",
+    ])
+    .expect("ip link property add ... altname (iproute2 and a kernel of 5.5 or later)");
+    let cfg = write_config(&dir, "[publish.can]\ninterface = \"vehbus\"\n");
+    let out = Command::new(BIN)
+        .arg("check-config")
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    println!(
+        "check-config with vehbus: {:?}: {}",
+        out.status.code(),
+        err.trim()
+    );
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("another name of vcan0"), "{err}");
+    assert!(err.contains("allow_vehicle_bus_transmit"), "{err}");
+
+    // A name that is no interface at start (accepted), then vcan0's second alternative name.
+    let trip = dir.join("trip.log");
+    write_trip(&trip, 10);
+    let on0 = vcan_common::Collector::start(
+        vcan_common::open_can_fd("vcan0"),
+        200_000,
+        Duration::from_secs(60),
+    );
+    let d = Daemon::start_with(&dir, "[publish.can]\ninterface = \"vehlater\"\n");
+    env.ip(&[
+        "link", "property", "add", "dev", "vcan0", "altname", "vehlater",
+    ])
+    .unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let feed = feeder(frames_of(&trip), Arc::clone(&stop));
+    let steps = |d: &Daemon| {
+        d.last()
+            .map_or(0, |l| l["health"]["steps"].as_u64().unwrap())
+    };
+    assert!(
+        vcan_common::wait_until(Duration::from_secs(15), || steps(&d) > 30),
+        "{}",
+        d.log_text()
+    );
+    std::thread::sleep(Duration::from_secs(1));
+    let tx_errors = d.last().unwrap()["health"]["can_tx_errors"]
+        .as_u64()
+        .unwrap();
+    let tx = d.last().unwrap()["health"]["can_tx"].as_u64().unwrap();
+    stop.store(true, Ordering::Relaxed);
+    let _ = feed.join();
+    let (_, log) = d.stop();
+    let _ = env.ip(&[
+        "link", "property", "del", "dev", "vcan0", "altname", "vehbus",
+    ]);
+    let _ = env.ip(&[
+        "link", "property", "del", "dev", "vcan0", "altname", "vehlater",
+    ]);
+    let ours = fueltwin::daemon::publish_can::OutputLayout::new(
+        &fueltwin::signals::can_map::DbcResolver::new(None)
+            .load("dbc/fueltwin.dbc")
+            .unwrap(),
+    )
+    .unwrap()
+    .ids();
+    let n0 = on0
+        .stop()
+        .frames
+        .iter()
+        .filter(|f| {
+            fueltwin::daemon::bus::from_socketcan(f)
+                .is_some_and(|f| !f.is_extended() && !f.is_error() && ours.contains(&f.id()))
+        })
+        .count();
+    println!("vehlater added after start: can_tx {tx}, can_tx_errors {tx_errors}, fueltwin frames on vcan0 {n0}");
+    assert_eq!(tx, 0, "{log}");
+    assert!(tx_errors > 0, "the refusal is counted");
+    assert!(log.contains("not transmitting"), "{log}");
+    assert_eq!(n0, 0, "nothing on the vehicle bus");
+}

@@ -176,6 +176,29 @@ pub struct CanOut {
     pub interface: String,
     /// The output DBC.
     pub dbc: Arc<Dbc>,
+    /// Interfaces of the vehicle's powertrain buses that must never be transmitted on, checked
+    /// again by interface index when the output is opened (another name of the same device, an
+    /// `altname`, is the same bus); empty when the user allowed it.
+    pub guarded: Vec<String>,
+}
+
+/// The kernel's index of interface `name` (an alternative name resolves to its device's
+/// index), or `None` where there is no such interface now.
+pub fn interface_index(name: &str) -> Option<u32> {
+    let c = std::ffi::CString::new(name).ok()?;
+    // SAFETY: `c` is a valid NUL-terminated string for the duration of the call.
+    let i = unsafe { libc::if_nametoindex(c.as_ptr()) };
+    (i != 0).then_some(i)
+}
+
+/// The vehicle bus among `guarded` that is the same device as `interface` (by name, or by
+/// index where both exist now), if any.
+pub fn same_device<'a>(interface: &str, guarded: &'a [String]) -> Option<&'a str> {
+    let idx = interface_index(interface);
+    guarded
+        .iter()
+        .find(|g| *g == interface || (idx.is_some() && interface_index(g) == idx))
+        .map(String::as_str)
 }
 
 /// A checked configuration, ready to run.
@@ -396,21 +419,33 @@ impl Config {
                         "a Linux interface name has 1 to 15 characters",
                     ));
                 }
-                if let Some(b) = map
-                    .buses
-                    .iter()
-                    .find(|b| b.interface == c.interface && b.role == BusRole::Vehicle)
-                {
-                    if !c.allow_vehicle_bus_transmit {
-                        return Err(err(
-                            origin,
-                            "publish.can.interface",
-                            format!(
-                                "{} carries the vehicle's own powertrain traffic (bus `{}`); fueltwin does not transmit there unless publish.can.allow_vehicle_bus_transmit = true",
-                                c.interface, b.name
-                            ),
-                        ));
-                    }
+                let guarded: Vec<String> = if c.allow_vehicle_bus_transmit {
+                    Vec::new()
+                } else {
+                    map.buses
+                        .iter()
+                        .filter(|b| b.role == BusRole::Vehicle)
+                        .map(|b| b.interface.clone())
+                        .collect()
+                };
+                if let Some(g) = same_device(&c.interface, &guarded) {
+                    let b = map
+                        .buses
+                        .iter()
+                        .find(|b| b.interface == g)
+                        .map_or("", |b| b.name.as_str());
+                    let alias = if g == c.interface {
+                        c.interface.clone()
+                    } else {
+                        format!("{} (another name of {g})", c.interface)
+                    };
+                    return Err(err(
+                        origin,
+                        "publish.can.interface",
+                        format!(
+                            "{alias} carries the vehicle's own powertrain traffic (bus `{b}`); fueltwin does not transmit there unless publish.can.allow_vehicle_bus_transmit = true"
+                        ),
+                    ));
                 }
                 let dbc = dbcs
                     .load(c.dbc.as_deref().unwrap_or("dbc/fueltwin.dbc"))
@@ -420,6 +455,7 @@ impl Config {
                 Some(CanOut {
                     interface: c.interface.clone(),
                     dbc,
+                    guarded,
                 })
             }
         };
@@ -505,6 +541,19 @@ fn load_vehicle(spec: Option<&str>, base: Option<&Path>) -> anyhow::Result<Vehic
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_same_device_by_name_or_by_index() {
+        let guarded = vec!["lo".to_string()];
+        assert_eq!(same_device("lo", &guarded), Some("lo"));
+        assert!(interface_index("lo").is_some());
+        assert_eq!(
+            same_device("ftnone0", &guarded),
+            None,
+            "no such interface now"
+        );
+        assert_eq!(interface_index("bad\0name"), None);
+    }
 
     #[test]
     fn shipped_config_is_valid() {

@@ -159,7 +159,7 @@ pub async fn run(
         own_ids = Some((co.interface.clone(), layout.ids()));
         let sink = match opts.can_out {
             Some(tx) => publish_can::CanSink::Channel(tx),
-            None => publish_can::CanSink::Socket(co.interface.clone()),
+            None => publish_can::CanSink::Socket(co.interface.clone(), co.guarded.clone()),
         };
         let (tx, rx) = mpsc::channel(CAN_QUEUE);
         outputs.can = Some(tx);

@@ -243,8 +243,10 @@ impl OutputLayout {
 /// Where output frames go.
 #[derive(Debug)]
 pub enum CanSink {
-    /// A SocketCAN interface.
-    Socket(String),
+    /// A SocketCAN interface, and the vehicle buses' interfaces it must not be the same device
+    /// as (checked by index each time it is opened: interfaces come and go, and a device may
+    /// carry several names).
+    Socket(String, Vec<String>),
     /// An in-process channel (tests).
     Channel(mpsc::Sender<CanFrame>),
 }
@@ -286,8 +288,19 @@ pub async fn run(
                     }
                 }
             }
-            CanSink::Socket(iface) => {
+            CanSink::Socket(iface, guarded) => {
                 if sock.is_none() && tokio::time::Instant::now() >= retry_at {
+                    if let Some(g) = crate::daemon::config::same_device(iface, guarded) {
+                        let d = backoff.next_delay();
+                        retry_at = tokio::time::Instant::now() + d;
+                        inc(&health.can_tx_errors);
+                        tracing::error!(
+                            interface = iface.as_str(),
+                            vehicle_bus = g,
+                            "not transmitting: the output interface is the vehicle bus's device (another name of it); set publish.can.allow_vehicle_bus_transmit = true only if you must"
+                        );
+                        continue;
+                    }
                     match socketcan::tokio::CanFdSocket::open(iface) {
                         Ok(s) => {
                             tracing::info!(
