@@ -49,19 +49,34 @@ impl SavedState {
         }
     }
 
+    /// How long the vehicle was parked (s), if the clocks can tell: `None` when the clock
+    /// now reads before the saved time (a logger without a real-time clock starts in 1970, or
+    /// a clock set back) or is not a plausible date, so the parking time is unknowable.
+    pub fn parked_s(&self, now_unix_s: f64) -> Option<f64> {
+        let parked = now_unix_s - self.saved_unix_s;
+        // Less than a second backwards is jitter between two readings of one clock.
+        (parked.is_finite() && parked > -1.0 && now_unix_s > EARLIEST_PLAUSIBLE_UNIX_S)
+            .then_some(parked.max(0.0))
+    }
+
     /// The start state after parking until `now_unix_s` (soak cooling towards the saved
-    /// ambient, or `ambient_now_c` when known). A clock that went backwards counts as no time.
+    /// ambient, or `ambient_now_c` when known). An unknowable parking time ([`Self::parked_s`])
+    /// counts as a long soak (every node at ambient), never as none: a warm engine assumed
+    /// after days parked would under-predict a cold start's fuel.
     pub fn start_state(
         &self,
         p: &Thermal,
         now_unix_s: f64,
         ambient_now_c: Option<f64>,
     ) -> ThermalState {
-        let parked = (now_unix_s - self.saved_unix_s).max(0.0);
+        let parked = self.parked_s(now_unix_s).unwrap_or(f64::INFINITY);
         self.state()
             .soak(p, ambient_now_c.unwrap_or(self.ambient_c), parked)
     }
 }
+
+/// 2001-01-01 in Unix seconds: a clock reading before it has not been set (no real-time clock).
+const EARLIEST_PLAUSIBLE_UNIX_S: f64 = 978_307_200.0;
 
 /// Why a saved state could not be read; the daemon then starts from the vehicle's defaults.
 #[derive(Debug, thiserror::Error)]
@@ -90,7 +105,16 @@ pub fn save(path: &Path, state: &SavedState) -> std::io::Result<()> {
     ));
     let text = toml::to_string(state).map_err(std::io::Error::other)?;
     {
-        let mut f = std::fs::File::create(&tmp)?;
+        // Owner and group only, as the daemon's socket and CSV log.
+        let mut f = {
+            use std::os::unix::fs::OpenOptionsExt;
+            std::fs::OpenOptions::new()
+                .create(true)
+                .write(true)
+                .truncate(true)
+                .mode(0o640)
+                .open(&tmp)?
+        };
         f.write_all(text.as_bytes())?;
         f.sync_all()?;
     }
@@ -174,23 +198,36 @@ mod tests {
             catalyst_c: 550.0,
             trans_oil_c: 80.0,
         };
-        let s = SavedState::new(&hot, 20.0, 1_000_000.0);
+        let t0 = 1_765_000_000.0;
+        let s = SavedState::new(&hot, 20.0, t0);
         save(&path, &s).unwrap();
         let back = load(&path).unwrap().unwrap();
         assert_eq!(back, s);
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(&path).unwrap().permissions().mode();
+        assert_eq!(mode & 0o007, 0, "not world-readable: {mode:o}");
         let p = thermal();
         // Ten minutes parked: the block is still warm, the catalyst has cooled a lot.
-        let ten_min = back.start_state(&p, 1_000_600.0, None);
+        let ten_min = back.start_state(&p, t0 + 600.0, None);
         assert!(
             ten_min.coolant_c > 80.0 && ten_min.coolant_c < 90.0,
             "{ten_min:?}"
         );
         assert!(ten_min.catalyst_c < 400.0, "{ten_min:?}");
         // A day parked: back to ambient.
-        let night = back.start_state(&p, 1_090_000.0, Some(10.0));
+        let night = back.start_state(&p, t0 + 90_000.0, Some(10.0));
         assert!((night.coolant_c - 10.0).abs() < 1.0, "{night:?}");
-        // A clock that went backwards: no soak.
-        assert_eq!(back.start_state(&p, 999_000.0, None), hot);
+        // A clock behind the saved time (set back, or a logger without a real-time clock back
+        // in 1970): the time parked is unknowable, taken as a long soak, never as none.
+        for now in [t0 - 1000.0, 12_345.0, f64::NAN] {
+            assert_eq!(back.parked_s(now), None, "{now}");
+            let st = back.start_state(&p, now, Some(5.0));
+            for t in [st.coolant_c, st.oil_c, st.catalyst_c, st.trans_oil_c] {
+                assert!((t - 5.0).abs() < 1e-9, "{now}: {st:?}");
+            }
+        }
+        assert_eq!(back.parked_s(t0 - 0.5), Some(0.0), "jitter is no time");
+        assert_eq!(back.start_state(&p, t0, None), hot);
         // A damaged file is reported, not trusted.
         std::fs::write(&path, "coolant_c = 9e9\n").unwrap();
         assert!(load(&path).unwrap_err().to_string().contains("damaged"));

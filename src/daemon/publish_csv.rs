@@ -9,6 +9,7 @@
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
+use std::os::unix::fs::OpenOptionsExt;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -116,10 +117,12 @@ impl CsvLog {
             );
         }
         let path = chosen;
+        // Owner and group only (as the socket): trips say where a car was and when.
         let f = OpenOptions::new()
             .create(true)
             .write(true)
             .truncate(true)
+            .mode(0o640)
             .open(&path)
             .map_err(|e| anyhow::anyhow!("publish.csv: cannot open {}: {e}", path.display()))?;
         let stream = CsvStream::new(LineFlush {
@@ -209,6 +212,18 @@ mod tests {
         std::fs::write(dir.join("est.1.csv"), "x").unwrap();
         std::fs::write(dir.join("est.2.csv"), "").unwrap();
         assert_eq!(fresh_path(&p), dir.join("est.2.csv"));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn the_log_is_not_world_readable() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = std::env::temp_dir().join(format!("ft-csv-mode-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let log = CsvLog::open(dir.join("est.csv"), Duration::from_secs(1)).unwrap();
+        let mode = std::fs::metadata(&log.path).unwrap().permissions().mode();
+        assert_eq!(mode & 0o007, 0, "{mode:o}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -23,8 +23,16 @@ use crate::persist::{self, SavedState};
 pub fn load_start(path: &Path, vehicle: &Vehicle, now_unix_s: f64) -> Option<ThermalState> {
     match persist::load(path) {
         Ok(Some(saved)) => {
-            let parked_s = (now_unix_s - saved.saved_unix_s).max(0.0);
             let s = saved.start_state(&vehicle.thermal, now_unix_s, None);
+            let Some(parked_s) = saved.parked_s(now_unix_s) else {
+                tracing::warn!(
+                    path = %path.display(),
+                    saved_unix_s = format_args!("{:.0}", saved.saved_unix_s),
+                    now_unix_s = format_args!("{now_unix_s:.0}"),
+                    "the clock reads before the saved thermal state's time (no real-time clock, or set back): the time parked is unknown, taken as a long soak (every node at ambient)"
+                );
+                return Some(s);
+            };
             tracing::info!(
                 path = %path.display(),
                 parked_s = format_args!("{parked_s:.0}"),
