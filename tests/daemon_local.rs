@@ -135,10 +135,12 @@ async fn pipeline_publishes_drops_slow_readers_counts_problems_and_flushes() {
             tokio::time::sleep_until(start + Duration::from_millis(2000)).await;
             let short = CanFrame::new_classic(0x201, false, &[0x12]).unwrap();
             let unknown = CanFrame::new_classic(0x7E8, false, &[0; 8]).unwrap();
+            let remote = CanFrame::new_remote(0x201, false, 8).unwrap();
             let busoff = CanFrame::new_error(0x40, &[0; 8]).unwrap();
             for e in [
                 BusEvent::Frame(short),
                 BusEvent::Frame(unknown),
+                BusEvent::Frame(remote),
                 BusEvent::Frame(busoff),
             ] {
                 tx0.send(e).await.unwrap();
@@ -218,6 +220,10 @@ async fn pipeline_publishes_drops_slow_readers_counts_problems_and_flushes() {
     assert!(v.frames > 1000, "{v:?}");
     assert_eq!(v.decode_errors, 1, "{v:?}");
     assert_eq!(v.unknown_ids, 1, "{v:?}");
+    assert_eq!(
+        v.remote_frames, 1,
+        "a remote frame is counted, not decoded: {v:?}"
+    );
     assert_eq!((v.error_frames, v.bus_off), (1, 1), "{v:?}");
     assert_eq!((v.read_errors, v.reconnects), (1, 1), "{v:?}");
     assert_eq!(h.buses["instrumentation"].decode_errors, 0);

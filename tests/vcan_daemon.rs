@@ -370,9 +370,14 @@ fn daemon_recovers_from_interfaces_going_away_and_counts_bad_frames() {
         d.log_text()
     );
 
-    // vcan0 down for a second, then up: ENETDOWN, reopened, running again.
+    // vcan0 down for two seconds, then up: ENETDOWN, reopened, running again. The reopen
+    // attempts while it is down (a socket opens on a down interface, then fails at once) are
+    // no reconnects: exactly one, once frames flow again.
+    let r0 = bus_health(&d, "vehicle", "reconnects");
+    let e0 = bus_health(&d, "vehicle", "read_errors");
     env.link_down("vcan0");
-    std::thread::sleep(Duration::from_secs(1));
+    std::thread::sleep(Duration::from_secs(2));
+    let attempts = bus_health(&d, "vehicle", "read_errors") - e0;
     env.link_up("vcan0");
     assert!(
         vcan_common::wait_until(Duration::from_secs(10), || bus_health(
@@ -394,6 +399,11 @@ fn daemon_recovers_from_interfaces_going_away_and_counts_bad_frames() {
         d.log_text()
     );
     assert!(bus_health(&d, "vehicle", "read_errors") >= 1);
+    println!(
+        "vcan0 down 2 s: {attempts} failed reads or reopenings, reconnects {}",
+        bus_health(&d, "vehicle", "reconnects") - r0
+    );
+    assert_eq!(bus_health(&d, "vehicle", "reconnects") - r0, 1);
 
     // vcan1 deleted and made again: ENODEV, retried with back-off, reopened.
     env.delete("vcan1");

@@ -158,7 +158,8 @@ impl BusTask {
                 }
             }
             FrameOutcome::UnknownId => inc(&self.health.unknown_ids),
-            FrameOutcome::Remote | FrameOutcome::ErrorFrame => {}
+            FrameOutcome::Remote => inc(&self.health.remote_frames),
+            FrameOutcome::ErrorFrame => {}
         }
         let c = self.decoder.counters;
         self.health.rejected_values.store(
@@ -235,15 +236,14 @@ impl BusTask {
             let iface = self.interface().to_string();
             match open_socket(&iface) {
                 Ok(sock) => {
-                    if attempts > 0 {
-                        inc(&self.health.reconnects);
-                        tracing::info!(
+                    if attempts == 0 {
+                        tracing::info!(bus = self.name(), interface = iface.as_str(), "listening");
+                    } else {
+                        tracing::debug!(
                             bus = self.name(),
                             interface = iface.as_str(),
-                            "interface open again"
+                            "reopened; waiting for frames"
                         );
-                    } else {
-                        tracing::info!(bus = self.name(), interface = iface.as_str(), "listening");
                     }
                     self.health
                         .up
@@ -259,6 +259,18 @@ impl BusTask {
                                 if !got_frames {
                                     got_frames = true;
                                     self.backoff.reset();
+                                    // A reconnect is frames flowing again after a failure: a
+                                    // socket opened on an interface that is still down (it
+                                    // opens, then fails at once) is no reconnect.
+                                    if attempts > 0 {
+                                        attempts = 0;
+                                        inc(&self.health.reconnects);
+                                        tracing::info!(
+                                            bus = self.name(),
+                                            interface = iface.as_str(),
+                                            "interface open again, frames flowing"
+                                        );
+                                    }
                                 }
                                 match from_socketcan(&f) {
                                     Some(frame) => self.on_frame(&frame, None),

@@ -54,6 +54,8 @@ pub struct BusHealth {
     pub decode_errors: AtomicU64,
     /// Frames with identifiers not in the DBC.
     pub unknown_ids: AtomicU64,
+    /// Remote (RTR) frames: they carry no data, so nothing is decoded from them.
+    pub remote_frames: AtomicU64,
     /// Error frames.
     pub error_frames: AtomicU64,
     /// Error frames reporting bus-off.
@@ -118,6 +120,7 @@ impl BusHealth {
             used: g(&self.used),
             decode_errors: g(&self.decode_errors),
             unknown_ids: g(&self.unknown_ids),
+            remote_frames: g(&self.remote_frames),
             error_frames: g(&self.error_frames),
             bus_off: g(&self.bus_off),
             error_passive: g(&self.error_passive),
@@ -195,6 +198,8 @@ pub struct BusHealthSnapshot {
     pub decode_errors: u64,
     /// Identifiers not in the DBC.
     pub unknown_ids: u64,
+    /// Remote (RTR) frames, which carry no data.
+    pub remote_frames: u64,
     /// Error frames.
     pub error_frames: u64,
     /// Bus-off reports.
