@@ -80,6 +80,9 @@ pub struct Snapshot {
     /// Bit per input whose fresh sources all hold a value frozen past the input's stuck limit
     /// (the input is then missing for the model, like a stale one).
     pub stuck_mask: u16,
+    /// Bit per input with at least one fresh source frozen, whether or not a later source
+    /// stands in for it: a frozen primary behind a working fallback is still a fault to report.
+    pub stuck_source_mask: u16,
 }
 
 impl Store {
@@ -120,6 +123,7 @@ impl Store {
             source: [None; CHANNEL_COUNT],
             stale_mask: 0,
             stuck_mask: 0,
+            stuck_source_mask: 0,
         };
         for ch in Channel::ALL {
             let i = ch.index();
@@ -141,6 +145,9 @@ impl Store {
                 snap.ages_s[i] = Some(age);
                 snap.source[i] = Some(p as u8);
                 break;
+            }
+            if stuck && self.configured[i] {
+                snap.stuck_source_mask |= 1 << i;
             }
             if snap.values[i].is_none() {
                 snap.ages_s[i] = freshest;
@@ -168,9 +175,10 @@ impl Snapshot {
         mask_names(self.stale_mask)
     }
 
-    /// Names of the stuck inputs.
+    /// Names of the inputs with a stuck source (missing for the model, or supplied by a
+    /// fallback source).
     pub fn stuck_names(&self) -> Vec<&'static str> {
-        mask_names(self.stuck_mask)
+        mask_names(self.stuck_source_mask)
     }
 }
 
@@ -249,7 +257,12 @@ mod tests {
             Some(1),
             "past 30 s the frozen source is skipped"
         );
-        assert_eq!(snap.stuck_mask, 0);
+        assert_eq!(snap.stuck_mask, 0, "the fallback supplies it: not missing");
+        assert_eq!(
+            snap.stuck_names(),
+            vec!["engine_rpm"],
+            "a frozen primary behind a working fallback is still reported"
+        );
         let mut only = Store::new([1.0; CHANNEL_COUNT], stuck, configured);
         for k in 0..=400 {
             rpm(&mut only, 0, f64::from(k) * 0.1, 2000.0);
@@ -285,5 +298,6 @@ mod tests {
         }
         assert_eq!(idle.snapshot(40.0).values[i], Some(650.0));
         assert_eq!(idle.snapshot(40.0).stuck_mask, 0);
+        assert_eq!(idle.snapshot(40.0).stuck_source_mask, 0);
     }
 }

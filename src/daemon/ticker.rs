@@ -260,20 +260,20 @@ impl Ticker {
             report.summary.record(now, &estimate, dt);
             inc(&self.health.steps);
             last_ambient_c = estimate.ambient_c;
-            if snap.stuck_mask != prev_stuck {
-                let newly = snap.stuck_mask & !prev_stuck;
+            if snap.stuck_source_mask != prev_stuck {
+                let newly = snap.stuck_source_mask & !prev_stuck;
                 for _ in 0..newly.count_ones() {
                     inc(&self.health.stuck_events);
                 }
                 if newly != 0 {
                     tracing::warn!(
                         inputs = snap.stuck_names().join(", "),
-                        "inputs stuck (the same value past their stuck limit): the model supplies them"
+                        "inputs stuck (the same value past their stuck limit): a fallback source or the model supplies them"
                     );
-                } else if snap.stuck_mask == 0 {
+                } else if snap.stuck_source_mask == 0 {
                     tracing::info!("no input stuck any more");
                 }
-                prev_stuck = snap.stuck_mask;
+                prev_stuck = snap.stuck_source_mask;
             }
             if let Some((tx, every)) = &self.state {
                 if last_save.elapsed() >= *every {
@@ -287,7 +287,7 @@ impl Ticker {
             }
             let state = if !speed_fresh {
                 EstimatorState::NoVehicleSpeed
-            } else if snap.stale_mask != 0 || snap.stuck_mask != 0 {
+            } else if snap.stale_mask != 0 || snap.stuck_source_mask != 0 {
                 EstimatorState::Degraded
             } else {
                 EstimatorState::Running
