@@ -2,10 +2,8 @@
 //! their chain and exit with the status of their kind (`cli::exit`); a write to a closed pipe
 //! (`fueltwin decode … | head -1`) ends quietly with status 0.
 
-use clap::Parser;
-
 fn main() {
-    let cli = fueltwin::cli::Cli::parse();
+    let cli = fueltwin::cli::parse();
     if let Err(e) = fueltwin::cli::run(cli) {
         if fueltwin::cli::exit::is_broken_pipe(&e) {
             std::process::exit(0);

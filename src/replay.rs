@@ -5,6 +5,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
+use crate::cli::exit;
 use crate::estimator::{Estimator, EstimatorConfig, LITRES_PER_GALLON, METRES_PER_MILE};
 use crate::model::Vehicle;
 use crate::signals::{default_stale_after_s, read_csv, ColumnMap, Trace, CHANNEL_COUNT};
@@ -102,13 +103,17 @@ impl Summary {
     pub fn human(&self) -> String {
         let f = |x: Option<f64>, p: usize| x.map_or("n/a".to_string(), |v| format!("{v:.p$}"));
         format!(
-            "{}\n  vehicle     {}\n  distance    {:.2} km in {:.0} s ({} steps)\n  fuel        measured {:.1} g, predicted {:.1} g, error {} %\n  economy     measured {} mpg, predicted {} mpg\n  rate RMSE   {} g/s{}",
+            "{}\n  vehicle     {}\n  distance    {:.2} km in {:.0} s ({} steps)\n  fuel        measured {}, predicted {:.1} g, error {} %\n  economy     measured {} mpg, predicted {} mpg\n  rate RMSE   {} g/s{}",
             self.file,
             self.vehicle,
             self.distance_km,
             self.duration_s,
             self.steps,
-            self.fuel_measured_g,
+            if self.measured_steps > 0 {
+                format!("{:.1} g", self.fuel_measured_g)
+            } else {
+                "n/a (no measured fuel rate)".to_string()
+            },
             self.fuel_predicted_g,
             f(self.fuel_error_pct, 2),
             f(self.mpg_measured, 2),
@@ -116,6 +121,45 @@ impl Summary {
             f(self.rate_rmse_gps, 4),
             if self.input_warnings > 0 { format!("\n  input       {} problems reported (see above)", self.input_warnings) } else { String::new() }
         )
+    }
+}
+
+/// The format of a recorded file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FileFormat {
+    /// Canonical CSV, or any layout through a column map.
+    Csv,
+    /// A candump log (`candump -L`).
+    Candump,
+}
+
+/// The format of `path` by its extension (`.log` candump; `.csv`, `.txt` or none CSV); `None`
+/// for another extension.
+pub fn format_by_extension(path: &Path) -> Option<FileFormat> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    match ext.as_str() {
+        "log" => Some(FileFormat::Candump),
+        "csv" | "txt" | "" => Some(FileFormat::Csv),
+        _ => None,
+    }
+}
+
+/// The format of text by its first non-blank line: a candump line starts with `(` and a time
+/// stamp, a CSV file with its header.
+pub fn format_by_content(head: &[u8]) -> FileFormat {
+    let first = head
+        .split(|&b| b == b'\n')
+        .map(|l| l.trim_ascii())
+        .find(|l| !l.is_empty());
+    match first {
+        Some(l) if l.starts_with(b"(") && l.get(1).is_some_and(u8::is_ascii_digit) => {
+            FileFormat::Candump
+        }
+        _ => FileFormat::Csv,
     }
 }
 
@@ -132,23 +176,67 @@ pub fn load_trace_with(
     vehicle: &Vehicle,
     can: Option<&std::sync::Arc<crate::signals::can_map::CanMap>>,
 ) -> anyhow::Result<Trace> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
-    let trace = match ext.as_str() {
-        "log" => load_log_trace(path, vehicle, can)?,
-        "csv" | "txt" | "" => read_csv(path, map, vehicle.fuel.density_kg_per_l)?,
-        other => anyhow::bail!(
-            "{}: unknown file type `.{other}`; replay reads CSV files (.csv) and candump logs (.log)",
-            path.display()
-        ),
+    let format = format_by_extension(path).ok_or_else(|| {
+        exit::usage(format!(
+            "{}: unknown file type `.{}`; replay reads CSV files (.csv) and candump logs (.log); say which with --format csv|candump",
+            path.display(),
+            path.extension().map(|e| e.to_string_lossy()).unwrap_or_default()
+        ))
+    })?;
+    let name = path.display().to_string();
+    let trace = match format {
+        FileFormat::Candump => {
+            let f = std::fs::File::open(path)
+                .map_err(|e| exit::io(format!("cannot open {name}: {e}")))?;
+            let r = std::io::BufReader::with_capacity(1 << 16, f);
+            load_log_trace(r, &name, vehicle, can)?
+        }
+        FileFormat::Csv => {
+            read_csv(path, map, vehicle.fuel.density_kg_per_l).map_err(csv_failure)?
+        }
     };
-    if let Some((a, b)) = trace.span() {
-        crate::limits::check_span(&path.display().to_string(), a, b).map_err(anyhow::Error::msg)?;
-    }
+    check_span(&trace)?;
     Ok(trace)
+}
+
+/// Reads a recorded file from any reader (standard input, say) in `format`; `origin` names
+/// it in messages. Errors carry their exit status as [`load_trace_with`]'s do.
+pub fn load_trace_from<R: std::io::BufRead>(
+    reader: R,
+    origin: &str,
+    format: FileFormat,
+    map: &ColumnMap,
+    vehicle: &Vehicle,
+    can: Option<&std::sync::Arc<crate::signals::can_map::CanMap>>,
+) -> anyhow::Result<Trace> {
+    let trace = match format {
+        FileFormat::Candump => load_log_trace(reader, origin, vehicle, can)?,
+        FileFormat::Csv => crate::signals::csv_input::read_csv_from(
+            reader,
+            origin,
+            map,
+            vehicle.fuel.density_kg_per_l,
+        )
+        .map_err(csv_failure)?,
+    };
+    check_span(&trace)?;
+    Ok(trace)
+}
+
+fn check_span(trace: &Trace) -> anyhow::Result<()> {
+    if let Some((a, b)) = trace.span() {
+        crate::limits::check_span(&trace.origin, a, b).map_err(exit::data)?;
+    }
+    Ok(())
+}
+
+/// A CSV reader's error with its exit status: unreadable 4, nothing usable 3.
+fn csv_failure(e: crate::signals::csv_input::CsvError) -> anyhow::Error {
+    use crate::signals::csv_input::CsvError;
+    match e {
+        CsvError::Io { .. } => exit::io(e.to_string()),
+        CsvError::Format { .. } => exit::data(e.to_string()),
+    }
 }
 
 /// Replays one trace with a fresh estimator; `sink` sees every record.
@@ -197,9 +285,12 @@ pub fn replay_trace(
 }
 
 /// A candump log as a trace for replay, diagnose and calibrate: through `map`, or the
-/// built-in `config/fueltwin.toml` when `None`; volumes become mass with `vehicle`'s fuel.
-fn load_log_trace(
-    path: &Path,
+/// built-in `config/fueltwin.toml` when `None`; volumes become mass with `vehicle`'s fuel. A
+/// log with no vehicle speed in it is a [`exit::data`] failure that says why (nothing parsed,
+/// every frame on an interface the map does not read, no speed signal).
+fn load_log_trace<R: std::io::BufRead>(
+    reader: R,
+    origin: &str,
     vehicle: &crate::model::Vehicle,
     map: Option<&std::sync::Arc<crate::signals::can_map::CanMap>>,
 ) -> anyhow::Result<Trace> {
@@ -210,9 +301,60 @@ fn load_log_trace(
             m.fuel = vehicle.fuel.clone();
             std::sync::Arc::new(m)
         }
-        None => crate::daemon::config::Config::builtin(Some(vehicle))?.map,
+        None => {
+            crate::daemon::config::Config::builtin(Some(vehicle))
+                .map_err(|e| exit::usage(e.to_string()))?
+                .map
+        }
     };
-    let (trace, _stats) = crate::signals::can_map::read_candump_trace(path, &map)
-        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-    Ok(trace)
+    let (trace, stats) = crate::signals::can_map::read_candump(reader, origin, &map);
+    if trace.span().is_some() {
+        return Ok(trace);
+    }
+    let reads = map
+        .buses
+        .iter()
+        .map(|b| format!("{} = {}", b.interface, b.name))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let first = |n: usize| {
+        trace
+            .warnings
+            .iter()
+            .take(n)
+            .map(|w| w.strip_prefix(&format!("{origin}: ")).unwrap_or(w))
+            .collect::<Vec<_>>()
+            .join("; ")
+    };
+    let why = if stats.frames == 0 && stats.bad_lines == 0 {
+        "empty: no candump line in it".to_string()
+    } else if stats.frames == 0 {
+        format!(
+            "no line parsed as a candump frame ({} bad lines); first problems: {}. Is it a `candump -L` log?",
+            stats.bad_lines,
+            first(3)
+        )
+    } else if stats.other_interface == stats.frames {
+        let suggest = map
+            .buses
+            .iter()
+            .zip(&stats.other_interfaces)
+            .map(|(b, i)| format!("--bus {}={i}", b.name))
+            .collect::<Vec<_>>()
+            .join(" ");
+        format!(
+            "every frame was on interfaces {}, which the map does not read (it reads {reads}); pass {suggest} (or the pairs that match your logger)",
+            stats.other_interfaces.join(", ")
+        )
+    } else {
+        format!(
+            "no vehicle speed in {} frames (sources: {}; {} frames on other interfaces, {} unknown ids); first problems: {}",
+            stats.frames,
+            map.sources[crate::signals::Channel::Speed.index()].join(", "),
+            stats.other_interface,
+            stats.unknown_ids,
+            first(3)
+        )
+    };
+    Err(exit::data(format!("{origin}: nothing usable: {why}")))
 }

@@ -11,8 +11,43 @@ use crate::cli::mode::ModeArg;
 #[derive(Debug, Parser)]
 #[command(name = "fueltwin", version, about)]
 pub struct Cli {
+    /// Errors only: no warnings, notes or progress (FUELTWIN_LOG default `error`).
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    pub quiet: bool,
+    /// Notes too (what was read, what was skipped); FUELTWIN_LOG default `debug`.
+    #[arg(short, long, global = true)]
+    pub verbose: bool,
     #[command(subcommand)]
     pub command: Command,
+}
+
+/// The format of an input file: by extension (`.log` candump, else CSV) or, for standard input,
+/// by content (candump lines start with `(` and a time stamp).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum InputFormat {
+    /// `.log` is a candump log, anything else CSV; `-` is recognised by its first line.
+    #[default]
+    Auto,
+    /// Canonical CSV, or any layout with --inputs.
+    Csv,
+    /// A candump log (`candump -L` format).
+    Candump,
+}
+
+/// What the candump inputs of replay, diagnose and calibrate are read with.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct CanInputArgs {
+    /// Signal map for candump logs (config/fueltwin.toml layout); default the built-in one.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// A bus of the signal map was recorded on another interface: NAME=IFACE, e.g.
+    /// `--bus vehicle=vcan0 --bus instrumentation=vcan1` (as canplayer maps interfaces);
+    /// repeat for several.
+    #[arg(long = "bus", value_name = "NAME=IFACE")]
+    pub bus: Vec<String>,
+    /// Input format: auto (by extension; standard input by its first line), csv or candump.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub format: InputFormat,
 }
 
 /// The commands.
@@ -43,12 +78,12 @@ pub enum Command {
 /// `fueltwin replay`.
 #[derive(Debug, clap::Args)]
 pub struct ReplayArgs {
-    /// CSV files (canonical layout, or any layout with --inputs) or candump logs (.log).
+    /// CSV files (canonical layout, or any layout with --inputs) or candump logs (.log); `-`
+    /// reads standard input (see --format).
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
-    /// Signal map for candump logs (config/fueltwin.toml layout); default the built-in one.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
+    #[command(flatten)]
+    pub can: CanInputArgs,
     /// Play the candump log onto CAN instead: IFACE (every frame there) or IFACE=LOGIFACE
     /// pairs as canplayer takes them; repeat for several.
     #[arg(long = "to-can", value_name = "IFACE")]
@@ -62,10 +97,11 @@ pub struct ReplayArgs {
     /// Column map for non-canonical CSV (config/inputs/NAME.toml, e.g. anl-d3).
     #[arg(long)]
     pub inputs: Option<String>,
-    /// Write the estimate stream as CSV.
+    /// Write the estimate stream as CSV (`-`: standard output; with several inputs it has a
+    /// `file` column).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Write the summary as JSON.
+    /// Write the summary as JSON (`-`: standard output): the totals, and per file in `files`.
     #[arg(long)]
     pub summary_json: Option<PathBuf>,
     /// Observer (default) or simulation mode.
@@ -75,7 +111,7 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub start_c: Option<f64>,
     /// Ambient temperature where none is measured (°C).
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = crate::cli::ranges::DEFAULT_AMBIENT_C)]
     pub ambient_c: f64,
     /// Switch every effect off (the paper's baseline), whatever the vehicle file says.
     #[arg(long)]
@@ -89,7 +125,7 @@ pub struct SimulateArgs {
     #[arg(long = "cycle", required = true)]
     pub cycles: Vec<String>,
     /// Ambient temperature (°C).
-    #[arg(long, default_value_t = 22.0)]
+    #[arg(long, default_value_t = crate::cli::ranges::DEFAULT_AMBIENT_C)]
     pub ambient_c: f64,
     /// Start temperature of engine and transmission (°C); absent is a hot start.
     #[arg(long)]
@@ -124,9 +160,13 @@ pub struct SimulateArgs {
     /// Vehicle the truth is made from (file or name); default the Fusion.
     #[arg(long, alias = "vehicle")]
     pub truth_vehicle: Option<String>,
-    /// Output file: canonical CSV (.csv) or a candump log of both buses (.log).
+    /// Output file: canonical CSV (.csv) or a candump log of both buses (.log); `-` writes
+    /// standard output (CSV unless --format candump).
     #[arg(long)]
     pub out: PathBuf,
+    /// Output format: auto (by the extension of --out; CSV for `-`), csv or candump.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub format: InputFormat,
     /// Signal map (buses, interfaces, DBCs) for a .log output; default the built-in one.
     #[arg(long)]
     pub config: Option<PathBuf>,

@@ -44,7 +44,7 @@ pub struct CalibrateArgs {
     #[arg(long)]
     pub validate: bool,
     /// Ambient temperature where none is measured (°C); ANL D3 tests run at about 22 °C.
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = crate::cli::ranges::DEFAULT_AMBIENT_C)]
     pub ambient_c: f64,
     /// Start temperature of all thermal nodes where nothing is measured (°C); default from the
     /// vehicle file's effects (start_c) or the ambient.

@@ -19,7 +19,7 @@ pub struct CheckConfigArgs {
 /// Runs `check-config`.
 pub fn run(a: &CheckConfigArgs) -> anyhow::Result<()> {
     let path = crate::daemon::config::file_path(a.config.as_deref());
-    let cfg = Config::load(&path)?;
+    let cfg = crate::cli::resolve::config(&path)?;
     print!("{}", report(&cfg));
     Ok(())
 }

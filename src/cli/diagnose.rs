@@ -40,7 +40,7 @@ pub struct DiagnoseArgs {
     #[arg(long)]
     pub write_vehicle: Option<PathBuf>,
     /// Ambient temperature where none is measured (°C).
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = crate::cli::ranges::DEFAULT_AMBIENT_C)]
     pub ambient_c: f64,
 }
 

@@ -82,18 +82,23 @@ pub fn failure(kind: ExitKind, message: impl Into<String>) -> anyhow::Error {
 /// The exit status for `err`: the first [`Failure`] in its chain, else an I/O error anywhere in
 /// the chain (4), else 1.
 pub fn code_of(err: &anyhow::Error) -> i32 {
+    kind_of(err).code()
+}
+
+/// The kind of `err` (see [`code_of`]).
+pub fn kind_of(err: &anyhow::Error) -> ExitKind {
     for cause in err.chain() {
         if let Some(f) = cause.downcast_ref::<Failure>() {
-            return f.kind.code();
+            return f.kind;
         }
     }
     if err
         .chain()
         .any(|c| c.downcast_ref::<std::io::Error>().is_some())
     {
-        return ExitKind::Io.code();
+        return ExitKind::Io;
     }
-    ExitKind::Other.code()
+    ExitKind::Other
 }
 
 /// True when the error is a write to a closed pipe (`fueltwin decode … | head -1`): the reader

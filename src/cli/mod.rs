@@ -1,5 +1,5 @@
 //! The command line: argument definitions and one file per command. `main.rs` only calls
-//! [`run`].
+//! [`parse`] and [`run`].
 
 pub mod args;
 pub mod calibrate;
@@ -9,7 +9,9 @@ pub mod demo;
 pub mod diagnose;
 pub mod exit;
 pub mod io;
+pub mod load;
 pub mod mode;
+pub mod ranges;
 pub mod replay;
 pub mod resolve;
 pub mod run;
@@ -20,8 +22,46 @@ pub mod watch;
 
 pub use args::{Cli, Command};
 
-/// Runs the parsed command line.
+/// The clap command with the physical ranges of [`ranges::RANGES`] applied to every option.
+pub fn command() -> clap::Command {
+    ranges::apply(<Cli as clap::CommandFactory>::command())
+}
+
+/// Parses the process's arguments (exits with clap's status 2 on a bad one, 0 for `--help`).
+pub fn parse() -> Cli {
+    parse_from(std::env::args_os())
+}
+
+/// Parses `args` (the first is the program name), exiting as clap does on an error.
+pub fn parse_from<I, T>(args: I) -> Cli
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let matches = command().get_matches_from(args);
+    <Cli as clap::FromArgMatches>::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
+}
+
+/// Runs the parsed command line: sets the verbosity (`-q`, `-v`) and `tracing` (`FUELTWIN_LOG`)
+/// first, for every command.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
+    let level = if cli.quiet {
+        say::Verbosity::Quiet
+    } else if cli.verbose {
+        say::Verbosity::Verbose
+    } else {
+        say::Verbosity::Normal
+    };
+    say::set(level);
+    let default_log = match (level, &cli.command) {
+        (say::Verbosity::Quiet, _) => "error",
+        (say::Verbosity::Verbose, _) => "debug",
+        (_, Command::Run(_)) => "info",
+        // The terminal view owns the screen: log lines only when asked for.
+        (_, Command::Watch(_)) => "off",
+        _ => "warn",
+    };
+    run::init_logging_with(default_log);
     match cli.command {
         Command::Replay(a) => replay::run(&a),
         Command::Simulate(a) => simulate::run(&a),

@@ -3,8 +3,39 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::cli::exit;
+use crate::model::params::ParamError;
 use crate::model::Vehicle;
+use crate::signals::csv_input::CsvError;
 use crate::signals::ColumnMap;
+
+/// A vehicle file's error with its exit status: unreadable 4, broken 2.
+fn vehicle_error(e: ParamError) -> anyhow::Error {
+    match e {
+        ParamError::Io { .. } => exit::io(e.to_string()),
+        _ => exit::usage(e.to_string()),
+    }
+}
+
+/// A column map's error with its exit status: unreadable 4, broken 2.
+fn map_error(e: CsvError) -> anyhow::Error {
+    match e {
+        CsvError::Io { .. } => exit::io(e.to_string()),
+        CsvError::Format { .. } => exit::usage(e.to_string()),
+    }
+}
+
+/// A daemon configuration (signal map) from a file: a missing or unreadable file is an I/O
+/// failure (4), a broken one a configuration error (2).
+pub fn config(path: &Path) -> anyhow::Result<crate::daemon::config::Config> {
+    if let Err(e) = std::fs::metadata(path) {
+        return Err(exit::io(format!(
+            "cannot read the configuration {}: {e}",
+            path.display()
+        )));
+    }
+    crate::daemon::config::Config::load(path).map_err(|e| exit::usage(e.to_string()))
+}
 
 /// The default vehicle.
 pub const DEFAULT_VEHICLE: &str = "ford-fusion-2011";
@@ -26,22 +57,19 @@ pub fn vehicle(spec: Option<&str>) -> anyhow::Result<Vehicle> {
     let spec = spec.unwrap_or(DEFAULT_VEHICLE);
     let path = Path::new(spec);
     if path.extension().is_some() || path.components().count() > 1 {
-        return Ok(Vehicle::load(path)?);
+        return Vehicle::load(path).map_err(vehicle_error);
     }
     let local = PathBuf::from(format!("config/vehicles/{spec}.toml"));
     if local.exists() {
-        return Ok(Vehicle::load(&local)?);
+        return Vehicle::load(&local).map_err(vehicle_error);
     }
     if let Some((name, text)) = BUILTIN_VEHICLES.iter().find(|(n, _)| *n == spec) {
-        return Ok(Vehicle::from_toml(
-            text,
-            &format!("(built-in) {name}.toml"),
-        )?);
+        return Vehicle::from_toml(text, &format!("(built-in) {name}.toml")).map_err(vehicle_error);
     }
-    anyhow::bail!(
+    Err(exit::usage(format!(
         "no vehicle `{spec}`: give the path of a vehicle file, or one of {}",
         BUILTIN_VEHICLES.map(|(n, _)| n).join(", ")
-    )
+    )))
 }
 
 const BUILTIN_MAPS: [(&str, &str); 1] =
@@ -55,20 +83,17 @@ pub fn column_map(spec: Option<&str>) -> anyhow::Result<ColumnMap> {
     };
     let path = Path::new(spec);
     if path.extension().is_some() || path.components().count() > 1 {
-        return Ok(ColumnMap::load(path)?);
+        return ColumnMap::load(path).map_err(map_error);
     }
     let local = PathBuf::from(format!("config/inputs/{spec}.toml"));
     if local.exists() {
-        return Ok(ColumnMap::load(&local)?);
+        return ColumnMap::load(&local).map_err(map_error);
     }
     if let Some((name, text)) = BUILTIN_MAPS.iter().find(|(n, _)| *n == spec) {
-        return Ok(ColumnMap::from_toml(
-            text,
-            &format!("(built-in) {name}.toml"),
-        )?);
+        return ColumnMap::from_toml(text, &format!("(built-in) {name}.toml")).map_err(map_error);
     }
-    anyhow::bail!(
+    Err(exit::usage(format!(
         "no column map `{spec}`: give the path of a TOML column map, or one of {}",
         BUILTIN_MAPS.map(|(n, _)| n).join(", ")
-    )
+    )))
 }

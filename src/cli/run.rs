@@ -5,7 +5,7 @@
 
 use std::path::PathBuf;
 
-use crate::daemon::{self, notify::Notifier, shutdown, Config, RunOptions};
+use crate::daemon::{self, notify::Notifier, shutdown, RunOptions};
 
 /// `fueltwin run`.
 #[derive(Debug, clap::Args)]
@@ -50,12 +50,18 @@ pub fn refuse_root(allowed: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Sets up `tracing` once (later calls do nothing).
+/// Sets up `tracing` once (later calls do nothing), default level `info`.
 pub fn init_logging() {
+    init_logging_with("info");
+}
+
+/// Sets up `tracing` once (later calls do nothing): `FUELTWIN_LOG` (or `RUST_LOG`) is the
+/// filter, else `default` (`-q`: error, `-v`: debug; set by [`crate::cli::run`]).
+pub fn init_logging_with(default: &str) {
     use tracing_subscriber::EnvFilter;
     let filter = EnvFilter::try_from_env("FUELTWIN_LOG")
         .or_else(|_| EnvFilter::try_from_default_env())
-        .unwrap_or_else(|_| EnvFilter::new("info"));
+        .unwrap_or_else(|_| EnvFilter::new(default));
     let journal = std::env::var_os("JOURNAL_STREAM").is_some();
     let b = tracing_subscriber::fmt()
         .with_env_filter(filter)
@@ -71,12 +77,11 @@ pub fn init_logging() {
 /// Runs `run`.
 pub fn run(a: &RunArgs) -> anyhow::Result<()> {
     let path = crate::daemon::config::file_path(a.config.as_deref());
-    let cfg = Config::load(&path)?;
+    let cfg = crate::cli::resolve::config(&path)?;
     if a.check {
         print!("{}", crate::cli::check_config::report(&cfg));
         return Ok(());
     }
-    init_logging();
     refuse_root(cfg.allow_root || a.allow_root)?;
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()

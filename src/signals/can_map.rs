@@ -1161,6 +1161,36 @@ impl CanMap {
         })
     }
 
+    /// The map with buses read from other interfaces, as canplayer's `IFACE=LOGIFACE` maps them
+    /// (`renames`: bus name → interface name as it appears in the log). An unknown bus name, or
+    /// two buses on one interface, is an error listing the bus names.
+    pub fn with_interfaces(&self, renames: &[(String, String)]) -> Result<CanMap, String> {
+        let mut m = self.clone();
+        for (bus, iface) in renames {
+            let Some(b) = m.buses.iter_mut().find(|b| &b.name == bus) else {
+                return Err(format!(
+                    "no bus `{bus}` in {}; its buses are {}",
+                    self.origin,
+                    self.buses
+                        .iter()
+                        .map(|b| format!("{} (on {})", b.name, b.interface))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ));
+            };
+            b.interface = iface.clone();
+        }
+        for (i, b) in m.buses.iter().enumerate() {
+            if let Some(o) = m.buses[..i].iter().find(|o| o.interface == b.interface) {
+                return Err(format!(
+                    "buses {} and {} would both read interface {}; map each to its own",
+                    o.name, b.name, b.interface
+                ));
+            }
+        }
+        Ok(m)
+    }
+
     /// The bus whose interface (or name) is `iface`.
     pub fn bus_for_interface(&self, iface: &str) -> Option<usize> {
         self.buses
@@ -1455,6 +1485,8 @@ pub struct LogStats {
     pub bad_lines: u64,
     /// Frames on interfaces that are not a configured bus.
     pub other_interface: u64,
+    /// The names of those interfaces, in the order first seen.
+    pub other_interfaces: Vec<String>,
     /// Frames whose identifier is not in the bus's DBC.
     pub unknown_ids: u64,
     /// Error frames.
@@ -1538,6 +1570,7 @@ pub fn read_candump<R: BufRead>(input: R, origin: &str, map: &Arc<CanMap>) -> (T
                 let name = reader.interface_name(rec.interface).unwrap_or("");
                 let b = map.bus_for_interface(name);
                 if b.is_none() {
+                    stats.other_interfaces.push(name.to_string());
                     warn(
                         &mut builder.trace,
                         format!(

@@ -357,6 +357,24 @@ pub fn read_csv_from<R: std::io::Read>(
             trace.warnings.push(format!("{origin}: {msg}"));
         }
     };
+    if *map == ColumnMap::canonical() {
+        for (i, h) in headers.iter().enumerate() {
+            if h.is_empty() || map.columns.values().any(|s| s.header == h) {
+                continue;
+            }
+            let hint = match nearest_column(h) {
+                Some(c) => format!("did you mean `{c}`?"),
+                None => "not a fueltwin column (see the README's canonical CSV)".to_string(),
+            };
+            warn(
+                &mut trace,
+                format!(
+                    "line 1, column {}: unknown column `{h}` is ignored; {hint} (rename it, or map it with --inputs)",
+                    i + 1
+                ),
+            );
+        }
+    }
     let mut last_t = f64::NEG_INFINITY;
     let mut record = csv::StringRecord::new();
     let mut line = 1usize;
@@ -447,8 +465,57 @@ pub fn read_csv_from<R: std::io::Read>(
     Ok(trace)
 }
 
+/// Levenshtein distance between two strings (by character).
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diag = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let up = row[j + 1];
+            row[j + 1] = (diag + usize::from(ca != cb)).min(row[j] + 1).min(up + 1);
+            diag = up;
+        }
+    }
+    row[b.len()]
+}
+
+/// The canonical column nearest to `header` by edit distance (case-insensitive), if it is near
+/// enough to be a likely misspelling: at most half the longer name's length.
+pub fn nearest_column(header: &str) -> Option<&'static str> {
+    let h = header.to_ascii_lowercase();
+    std::iter::once("time_s")
+        .chain(Channel::ALL.iter().map(|c| c.column()))
+        .map(|c| (edit_distance(&h, c), c))
+        .filter(|(d, c)| *d <= h.chars().count().max(c.len()) / 2)
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, c)| c)
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn unknown_columns_are_warned_with_the_nearest_name() {
+        assert_eq!(nearest_column("fuel_gps"), Some("fuel_rate_gps"));
+        assert_eq!(nearest_column("Speed_kph"), Some("speed_kph"));
+        assert_eq!(nearest_column("xyzzy"), None);
+        let t = read_csv_from(
+            "time_s,speed_kph,fuel_gps\n0,1,0.5\n0.1,2,0.5\n".as_bytes(),
+            "t.csv",
+            &ColumnMap::canonical(),
+            0.745,
+        )
+        .unwrap();
+        assert!(
+            t.warnings
+                .iter()
+                .any(|w| w.contains("`fuel_gps`") && w.contains("fuel_rate_gps")),
+            "{:?}",
+            t.warnings
+        );
+    }
+
     use super::*;
 
     #[test]

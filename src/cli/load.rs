@@ -1,0 +1,155 @@
+//! Reading the recorded inputs of `replay`, `diagnose`, `calibrate` and `watch`: the column map
+//! for CSV, the signal map for candump logs with `--bus NAME=IFACE` applied, the format
+//! (`--format`, or the extension, or for `-` the first line), and the warnings of each file
+//! through [`say`].
+
+use std::path::Path;
+use std::sync::Arc;
+
+use crate::cli::args::{CanInputArgs, InputFormat};
+use crate::cli::{exit, io, resolve, say};
+use crate::model::Vehicle;
+use crate::replay::{format_by_content, load_trace_from, load_trace_with, FileFormat};
+use crate::signals::can_map::CanMap;
+use crate::signals::{ColumnMap, Trace};
+
+/// Longest input read from standard input (bytes), as for a CSV file.
+const MAX_STDIN_BYTES: u64 = 2 << 30;
+
+/// How to read the inputs of one command.
+pub struct Reader {
+    /// The column map for CSV.
+    pub columns: ColumnMap,
+    /// The signal map for candump logs (interfaces renamed by `--bus`).
+    pub can: Arc<CanMap>,
+    /// `--format`.
+    pub format: InputFormat,
+}
+
+/// Parses `--bus NAME=IFACE` arguments.
+pub fn parse_bus(specs: &[String]) -> anyhow::Result<Vec<(String, String)>> {
+    specs
+        .iter()
+        .map(|s| match s.split_once('=') {
+            Some((n, i)) if !n.is_empty() && !i.is_empty() => Ok((n.to_string(), i.to_string())),
+            _ => Err(exit::usage(format!(
+                "--bus `{s}`: give NAME=IFACE, a bus name of the signal map and the interface it was recorded on (e.g. --bus vehicle=vcan0)"
+            ))),
+        })
+        .collect()
+}
+
+/// The vehicle and reader for a command: `vehicle` by name or file (with `--config` and no
+/// `--vehicle`, the configuration's vehicle), the column map `inputs`, and the signal map of
+/// `--config` (default the built-in one) with `--bus` applied.
+pub fn setup(
+    vehicle: Option<&str>,
+    inputs: Option<&str>,
+    can: &CanInputArgs,
+) -> anyhow::Result<(Vehicle, Reader)> {
+    let config = match &can.config {
+        Some(p) => Some(resolve::config(p)?),
+        None => None,
+    };
+    let vehicle = match (vehicle, &config) {
+        (None, Some(c)) => c.vehicle.clone(),
+        _ => resolve::vehicle(vehicle)?,
+    };
+    let columns = resolve::column_map(inputs)?;
+    let mut map = match config {
+        Some(c) => (*c.map).clone(),
+        None => (*crate::daemon::config::Config::builtin(Some(&vehicle))
+            .map_err(|e| exit::usage(e.to_string()))?
+            .map)
+            .clone(),
+    };
+    map.fuel = vehicle.fuel.clone();
+    let renames = parse_bus(&can.bus)?;
+    if !renames.is_empty() {
+        map = map
+            .with_interfaces(&renames)
+            .map_err(|e| exit::usage(format!("--bus: {e}")))?;
+        for b in &map.buses {
+            say::note(format!(
+                "bus {} read from interface {}",
+                b.name, b.interface
+            ));
+        }
+    }
+    Ok((
+        vehicle,
+        Reader {
+            columns,
+            can: Arc::new(map),
+            format: can.format,
+        },
+    ))
+}
+
+/// At most one input may be `-`.
+pub fn one_stdin(files: &[std::path::PathBuf]) -> anyhow::Result<()> {
+    if files.iter().filter(|f| io::is_stdio(f)).count() > 1 {
+        return Err(exit::usage(
+            "`-` (standard input) is given more than once; it can be read only once",
+        ));
+    }
+    Ok(())
+}
+
+/// Reads one input into a trace and prints its warnings. `-` is standard input.
+pub fn trace(path: &Path, r: &Reader, vehicle: &Vehicle) -> anyhow::Result<Trace> {
+    let trace = if io::is_stdio(path) {
+        let bytes = io::read_all(path, MAX_STDIN_BYTES)?;
+        let format = match r.format {
+            InputFormat::Csv => FileFormat::Csv,
+            InputFormat::Candump => FileFormat::Candump,
+            InputFormat::Auto => format_by_content(&bytes[..bytes.len().min(4096)]),
+        };
+        say::note(format!("standard input read as {format:?}"));
+        load_trace_from(
+            &bytes[..],
+            "standard input",
+            format,
+            &r.columns,
+            vehicle,
+            Some(&r.can),
+        )?
+    } else {
+        match r.format {
+            InputFormat::Auto => load_trace_with(path, &r.columns, vehicle, Some(&r.can))?,
+            forced => {
+                let format = if forced == InputFormat::Csv {
+                    FileFormat::Csv
+                } else {
+                    FileFormat::Candump
+                };
+                let f = std::fs::File::open(path)
+                    .map_err(|e| exit::io(format!("cannot open {}: {e}", path.display())))?;
+                load_trace_from(
+                    std::io::BufReader::with_capacity(1 << 16, f),
+                    &path.display().to_string(),
+                    format,
+                    &r.columns,
+                    vehicle,
+                    Some(&r.can),
+                )?
+            }
+        }
+    };
+    print_warnings(&trace);
+    Ok(trace)
+}
+
+/// The warnings of a trace through [`say::warn`], with a count of those not kept.
+pub fn print_warnings(trace: &Trace) {
+    for w in &trace.warnings {
+        say::warn(w);
+    }
+    if trace.warning_count > trace.warnings.len() {
+        say::warn(format!(
+            "{}: {} more problems not shown",
+            trace.origin,
+            trace.warning_count - trace.warnings.len()
+        ));
+    }
+}
