@@ -76,19 +76,26 @@ pub fn decode_log(dbc: &Path, log: &Path, out: &mut dyn Write) -> anyhow::Result
     decode_log_with(dbc, log, out, DecodeOptions::default())
 }
 
-/// [`decode_log`] with options.
+/// [`decode_log`] with options. An unreadable DBC or log is an I/O failure (exit 4), a broken
+/// DBC a usage failure (2); a write error stays an `io::Error` in the chain, so a closed pipe
+/// (`| head -1`) ends the command quietly.
 pub fn decode_log_with(
     dbc: &Path,
     log: &Path,
     out: &mut dyn Write,
     options: DecodeOptions,
 ) -> anyhow::Result<DecodeStats> {
-    let db = Dbc::from_file(dbc)?;
+    use crate::cli::exit;
+    let db = Dbc::from_file(dbc).map_err(|e| match e {
+        super::dbc::DbcLoadError::Read { .. } => exit::io(e.to_string()),
+        _ => exit::usage(e.to_string()),
+    })?;
     if log == Path::new("-") {
         let stdin = io::stdin();
         decode_stream(&db, stdin.lock(), out, options).context("decoding standard input")
     } else {
-        let file = File::open(log).with_context(|| format!("{}: cannot open", log.display()))?;
+        let file =
+            File::open(log).map_err(|e| exit::io(format!("cannot open {}: {e}", log.display())))?;
         decode_stream(&db, BufReader::new(file), out, options)
             .with_context(|| format!("decoding {}", log.display()))
     }

@@ -4,24 +4,24 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
-
 use crate::calibrate::checks::{self, Finding, Severity};
 use crate::calibrate::objective::{TestCase, Weights};
 use crate::calibrate::params::{parse_list, DEFAULT_PARAMS};
 use crate::calibrate::report::{today_utc, Report};
 use crate::calibrate::vehicle_file::{self, Change, Written};
 use crate::calibrate::{self as cal, CalibrationOptions};
+use crate::cli::args::CanInputArgs;
 use crate::cli::mode::ModeArg;
-use crate::cli::resolve;
+use crate::cli::{exit, io, load, say};
 use crate::estimator::EstimatorConfig;
 use crate::model::thermal::ThermalState;
-use crate::replay::{load_trace, ReplayOptions};
+use crate::replay::ReplayOptions;
 
 /// `fueltwin calibrate`.
 #[derive(Debug, clap::Args)]
 pub struct CalibrateArgs {
-    /// Measured tests: CSV files (canonical layout, or any layout with --inputs).
+    /// Measured tests: CSV files (canonical layout, or any layout with --inputs) or candump
+    /// logs; `-` reads standard input.
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
     /// Start vehicle: file or name (config/vehicles/NAME.toml, or built in).
@@ -34,7 +34,8 @@ pub struct CalibrateArgs {
     /// with bounds as PATH:LOW:HIGH; `road_load_scale` scales the whole road load.
     #[arg(long, value_delimiter = ',', default_values_t = DEFAULT_PARAMS.map(String::from))]
     pub params: Vec<String>,
-    /// Write the report as JSON.
+    /// Write the report as JSON (`-`: standard output; the human report then goes to standard
+    /// error).
     #[arg(long)]
     pub json: Option<PathBuf>,
     /// Write the calibrated vehicle file (only when the fit is accepted).
@@ -59,6 +60,8 @@ pub struct CalibrateArgs {
     /// Most optimiser iterations.
     #[arg(long, default_value_t = 60)]
     pub max_iterations: usize,
+    #[command(flatten)]
+    pub can: CanInputArgs,
 }
 
 /// The text of the start vehicle file, for editing in place.
@@ -84,22 +87,60 @@ fn vehicle_text(spec: &str) -> Option<String> {
 
 fn write_json(path: &Option<PathBuf>, r: &Report) -> anyhow::Result<()> {
     if let Some(p) = path {
-        std::fs::write(p, r.to_json()).with_context(|| format!("cannot write {}", p.display()))?;
+        io::write_text(p, &r.to_json())?;
     }
     Ok(())
 }
 
+/// A calibration error with its exit status: refused by the checks 5, no test 2, else 1.
+fn cal_error(e: cal::CalibrateError) -> anyhow::Error {
+    let kind = match &e {
+        cal::CalibrateError::NoTests => exit::ExitKind::Usage,
+        cal::CalibrateError::BadData(_) | cal::CalibrateError::Unidentifiable(_) => {
+            exit::ExitKind::Refused
+        }
+        cal::CalibrateError::Optimiser(_) => exit::ExitKind::Other,
+    };
+    exit::failure(kind, e.to_string())
+}
+
+/// The human report: standard output, or standard error when the JSON is on standard output.
+fn print_human(to_stderr: bool, text: &str) -> anyhow::Result<()> {
+    if to_stderr {
+        if say::level() >= say::Verbosity::Normal {
+            eprint!("{text}");
+        }
+        return Ok(());
+    }
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .map_err(|e| io::write_error(Path::new("-"), e))
+}
+
 /// Runs `calibrate`.
 pub fn run(a: &CalibrateArgs) -> anyhow::Result<()> {
-    let vehicle = resolve::vehicle(Some(&a.vehicle))?;
-    let map = resolve::column_map(a.inputs.as_deref())?;
-    let params =
-        parse_list(&a.params.join(","), &vehicle).map_err(|e| anyhow::anyhow!("--params: {e}"))?;
+    io::one_stdout(&[
+        ("--json", a.json.as_deref()),
+        ("--write-vehicle", a.write_vehicle.as_deref()),
+    ])?;
+    load::one_stdin(&a.files)?;
+    let to_stderr = [&a.json, &a.write_vehicle]
+        .iter()
+        .any(|p| p.as_deref().is_some_and(io::is_stdio));
+    let (vehicle, reader) = load::setup(Some(&a.vehicle), a.inputs.as_deref(), &a.can)?;
+    let params = parse_list(&a.params.join(","), &vehicle)
+        .map_err(|e| exit::usage(format!("--params: {e}")))?;
     if a.validate && a.files.len() < 2 {
-        anyhow::bail!("--validate (leave-one-out) needs at least two tests");
+        return Err(exit::usage(
+            "--validate (leave-one-out) needs at least two tests",
+        ));
     }
     if !(a.cumulative_weight.is_finite() && a.cumulative_weight >= 0.0) {
-        anyhow::bail!("--cumulative-weight must be a number, zero or above");
+        return Err(exit::usage(
+            "--cumulative-weight must be a number, zero or above",
+        ));
     }
     let opts = ReplayOptions {
         config: EstimatorConfig {
@@ -110,13 +151,34 @@ pub fn run(a: &CalibrateArgs) -> anyhow::Result<()> {
         ..Default::default()
     };
     let mut tests = Vec::new();
+    let mut failed = Vec::new();
+    let mut progress = say::Progress::new("calibrate: reading tests", a.files.len() as u64);
     for f in &a.files {
-        let trace = load_trace(f, &map, &vehicle)?;
-        tests.push(TestCase {
-            file: f.display().to_string(),
-            trace,
-            opts: opts.clone(),
-        });
+        let name = io::name(f, true);
+        match load::trace(f, &reader, &vehicle) {
+            Ok(trace) => tests.push(TestCase {
+                file: name.clone(),
+                trace,
+                opts: opts.clone(),
+            }),
+            Err(e) => {
+                if a.files.len() > 1 {
+                    eprintln!("error: {e:#}");
+                }
+                failed.push(e);
+            }
+        }
+        progress.advance(1, &name);
+    }
+    drop(progress);
+    if let Some(first) = failed.into_iter().next() {
+        if a.files.len() == 1 {
+            return Err(first);
+        }
+        return Err(exit::failure(
+            exit::kind_of(&first),
+            "some tests could not be used (see above); calibrate fits every test it is given: fix or leave out those files",
+        ));
     }
     let mut findings: Vec<Finding> = Vec::new();
     let mut figures = Vec::new();
@@ -131,7 +193,9 @@ pub fn run(a: &CalibrateArgs) -> anyhow::Result<()> {
             &a.json,
             &Report::bad_data(&findings, &vehicle.name, &a.vehicle),
         )?;
-        return Err(cal::CalibrateError::BadData(bad.into_iter().cloned().collect()).into());
+        return Err(cal_error(cal::CalibrateError::BadData(
+            bad.into_iter().cloned().collect(),
+        )));
     }
     let copts = CalibrationOptions {
         weights: Weights {
@@ -144,12 +208,34 @@ pub fn run(a: &CalibrateArgs) -> anyhow::Result<()> {
         },
         ..Default::default()
     };
-    let fit = cal::fit(&tests, &vehicle, &params, &copts)?;
-    let loo = if a.validate {
-        Some(cal::leave_one_out(&tests, &vehicle, &params, &copts)?)
-    } else {
-        None
-    };
+    let busy = say::level() >= say::Verbosity::Normal
+        && std::io::IsTerminal::is_terminal(&std::io::stderr());
+    if busy {
+        eprint!(
+            "calibrate: fitting {} parameter{} to {} test{}{}…",
+            params.len(),
+            if params.len() == 1 { "" } else { "s" },
+            tests.len(),
+            if tests.len() == 1 { "" } else { "s" },
+            if a.validate {
+                ", then leave-one-out"
+            } else {
+                ""
+            }
+        );
+    }
+    let fitted = cal::fit(&tests, &vehicle, &params, &copts).and_then(|fit| {
+        let loo = if a.validate {
+            Some(cal::leave_one_out(&tests, &vehicle, &params, &copts)?)
+        } else {
+            None
+        };
+        Ok((fit, loo))
+    });
+    if busy {
+        eprint!("\r\x1b[2K");
+    }
+    let (fit, loo) = fitted.map_err(cal_error)?;
     let warnings: Vec<Finding> = findings
         .into_iter()
         .filter(|f| f.severity == Severity::Warning)
@@ -162,11 +248,10 @@ pub fn run(a: &CalibrateArgs) -> anyhow::Result<()> {
         &a.vehicle,
         [copts.weights.rate, copts.weights.cumulative],
     );
-    print!("{}", report.human());
-    std::io::Write::flush(&mut std::io::stdout())?;
+    print_human(to_stderr, &report.human())?;
     write_json(&a.json, &report)?;
     if !fit.accepted() {
-        anyhow::bail!(
+        return Err(exit::refused(format!(
             "calibration refused ({} reason{} above){}",
             fit.refusals.len(),
             if fit.refusals.len() == 1 { "" } else { "s" },
@@ -175,7 +260,7 @@ pub fn run(a: &CalibrateArgs) -> anyhow::Result<()> {
             } else {
                 ""
             }
-        );
+        )));
     }
     if let Some(out) = &a.write_vehicle {
         let date = today_utc();
@@ -191,16 +276,19 @@ pub fn run(a: &CalibrateArgs) -> anyhow::Result<()> {
         let original = vehicle_text(&a.vehicle);
         let (text, how) =
             vehicle_file::write_text(original.as_deref(), &fit.vehicle, &changes, &header, &date);
-        std::fs::write(out, text).with_context(|| format!("cannot write {}", out.display()))?;
-        println!(
-            "wrote {}{}",
-            out.display(),
-            if how == Written::Serialised {
-                " (serialised whole: the original comments could not be kept)"
-            } else {
-                " (the original file with the fitted values; comments kept)"
-            }
-        );
+        io::write_text(out, &text)?;
+        if !io::is_stdio(out) {
+            let line = format!(
+                "wrote {}{}\n",
+                out.display(),
+                if how == Written::Serialised {
+                    " (serialised whole: the original comments could not be kept)"
+                } else {
+                    " (the original file with the fitted values; comments kept)"
+                }
+            );
+            print_human(to_stderr, &line)?;
+        }
     }
     Ok(())
 }

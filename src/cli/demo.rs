@@ -40,7 +40,9 @@ pub fn run() -> anyhow::Result<()> {
         r.mpg(&vehicle)
     );
     let trace = to_trace(&r.records, "demo trip", &[]);
-    let opts = ReplayOptions::default();
+    let mut opts = ReplayOptions::default();
+    // The same ambient as the truth (and every command's default).
+    opts.config.default_ambient_c = crate::cli::ranges::DEFAULT_AMBIENT_C;
 
     let mut without = vehicle.clone();
     without.effects.set_enabled(hidden, false);

@@ -2,20 +2,18 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
-
-use crate::cli::resolve;
+use crate::cli::args::CanInputArgs;
+use crate::cli::{exit, io, load, say};
 use crate::diagnose::dataset::{Dataset, Trip};
 use crate::diagnose::{diagnose, html, Options};
 use crate::estimator::{EstimatorConfig, Mode};
 use crate::model::Effect;
-use crate::replay::load_trace;
 use crate::signals::default_stale_after_s;
 
 /// `fueltwin diagnose`.
 #[derive(Debug, clap::Args)]
 pub struct DiagnoseArgs {
-    /// Trips (CSV; several at once).
+    /// Trips (CSV or candump logs; several at once); `-` reads standard input.
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
     /// Vehicle file or name.
@@ -30,10 +28,10 @@ pub struct DiagnoseArgs {
     /// Start from exactly these effects (comma-separated names).
     #[arg(long)]
     pub effects: Option<String>,
-    /// Write the report as JSON.
+    /// Write the report as JSON (`-`: standard output; the summary then goes to standard error).
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Write the report as an HTML page with SVG plots.
+    /// Write the report as an HTML page with SVG plots (`-`: standard output).
     #[arg(long)]
     pub report: Option<PathBuf>,
     /// Write the vehicle with what was found switched on and fitted.
@@ -42,32 +40,67 @@ pub struct DiagnoseArgs {
     /// Ambient temperature where none is measured (°C).
     #[arg(long, default_value_t = crate::cli::ranges::DEFAULT_AMBIENT_C)]
     pub ambient_c: f64,
+    #[command(flatten)]
+    pub can: CanInputArgs,
 }
 
-/// Runs `diagnose`.
+/// Runs `diagnose`. Every trip is read first; a trip that cannot be read, holds nothing
+/// usable or has no measured fuel rate is reported, and the command fails (with the first
+/// such failure's status) before the workflow runs, since its result depends on every trip.
 pub fn run(a: &DiagnoseArgs) -> anyhow::Result<()> {
-    let mut vehicle = resolve::vehicle(a.vehicle.as_deref())?;
+    io::one_stdout(&[
+        ("--json", a.json.as_deref()),
+        ("--report", a.report.as_deref()),
+        ("--write-vehicle", a.write_vehicle.as_deref()),
+    ])?;
+    load::one_stdin(&a.files)?;
+    let (mut vehicle, reader) = load::setup(a.vehicle.as_deref(), a.inputs.as_deref(), &a.can)?;
     if a.baseline {
         vehicle.effects.all_off();
     }
     if let Some(list) = &a.effects {
-        let wanted = Effect::parse_list(list).map_err(anyhow::Error::msg)?;
+        let wanted =
+            Effect::parse_list(list).map_err(|e| exit::usage(format!("--effects: {e}")))?;
         for e in Effect::ALL {
             vehicle.effects.set_enabled(e, wanted.contains(&e));
         }
     }
-    let map = resolve::column_map(a.inputs.as_deref())?;
+    let to_stderr = [&a.json, &a.report, &a.write_vehicle]
+        .iter()
+        .any(|p| p.as_deref().is_some_and(io::is_stdio));
     let mut trips = Vec::new();
+    let mut failed: Vec<anyhow::Error> = Vec::new();
+    let mut progress = say::Progress::new("diagnose: reading trips", a.files.len() as u64);
     for f in &a.files {
-        let trace = load_trace(f, &map, &vehicle)?;
-        for w in &trace.warnings {
-            eprintln!("warning: {w}");
+        let name = io::name(f, true);
+        progress.advance(0, &name);
+        let got = load::trace(f, &reader, &vehicle).and_then(|trace| {
+            let trip = Trip::from_trace(&trace, default_stale_after_s());
+            if !trip.measured_gps.iter().any(|m| m.is_finite()) {
+                return Err(exit::data(format!("{name}: no measured fuel rate; diagnose compares the model with a measurement (fuel_rate_gps, or map one with --inputs)")));
+            }
+            Ok(trip)
+        });
+        match got {
+            Ok(t) => trips.push(t),
+            Err(e) => {
+                if a.files.len() > 1 {
+                    eprintln!("error: {e:#}");
+                }
+                failed.push(e);
+            }
         }
-        let trip = Trip::from_trace(&trace, default_stale_after_s());
-        if !trip.measured_gps.iter().any(|m| m.is_finite()) {
-            anyhow::bail!("{}: no measured fuel rate; diagnose compares the model with a measurement (fuel_rate_gps, or map one with --inputs)", f.display());
+        progress.advance(1, &name);
+    }
+    drop(progress);
+    if let Some(first) = failed.into_iter().next() {
+        if a.files.len() == 1 {
+            return Err(first);
         }
-        trips.push(trip);
+        return Err(exit::failure(
+            exit::kind_of(&first),
+            "some trips could not be used (see above); diagnose needs every trip it is given: fix or leave out those files",
+        ));
     }
     let data = Dataset {
         trips,
@@ -77,30 +110,62 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<()> {
             start: None,
         },
     };
+    let busy = say::level() >= say::Verbosity::Normal
+        && std::io::IsTerminal::is_terminal(&std::io::stderr());
+    if busy {
+        eprint!(
+            "diagnose: running the workflow over {} trip{}…",
+            data.trips.len(),
+            if data.trips.len() == 1 { "" } else { "s" }
+        );
+    }
     let (report, found) = diagnose(&data, &vehicle, &Options::default());
-    print!("{}", report.summary());
+    if busy {
+        eprint!("\r\x1b[2K");
+    }
+    let summary = report.summary();
+    if to_stderr {
+        if say::level() >= say::Verbosity::Normal {
+            eprint!("{summary}");
+        }
+    } else {
+        say_out(&summary)?;
+    }
     if let Some(p) = &a.json {
-        std::fs::write(p, serde_json::to_string_pretty(&report)? + "\n")
-            .with_context(|| format!("cannot write {}", p.display()))?;
+        io::write_text(p, &(serde_json::to_string_pretty(&report)? + "\n"))?;
     }
     if let Some(p) = &a.report {
-        std::fs::write(p, html::page(&report))
-            .with_context(|| format!("cannot write {}", p.display()))?;
+        io::write_text(p, &html::page(&report))?;
     }
     if let Some(p) = &a.write_vehicle {
         let header = format!(
             "# Written by `fueltwin diagnose` from {} on {}.\n# Effects found: {}.\n# The parameters below were fitted to those trips; the rest is as in the input vehicle file.\n",
-            a.files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", "),
+            a.files.iter().map(|f| io::name(f, true)).collect::<Vec<_>>().join(", "),
             vehicle.name,
             if report.added.is_empty() { "none".to_string() } else { report.added.iter().map(|x| x.effect.clone()).collect::<Vec<_>>().join(", ") }
         );
-        std::fs::write(p, header + &found.to_toml())
-            .with_context(|| format!("cannot write {}", p.display()))?;
-        println!(
-            "  wrote {} (replay with --vehicle {} to include what was found)",
-            p.display(),
-            p.display()
-        );
+        io::write_text(p, &(header + &found.to_toml()))?;
+        if !io::is_stdio(p) {
+            let line = format!(
+                "  wrote {} (replay with --vehicle {} to include what was found)\n",
+                p.display(),
+                p.display()
+            );
+            if to_stderr {
+                eprint!("{line}");
+            } else {
+                say_out(&line)?;
+            }
+        }
     }
     Ok(())
+}
+
+/// Writes `text` to standard output, a closed pipe staying a broken-pipe error.
+fn say_out(text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .map_err(|e| io::write_error(std::path::Path::new("-"), e))
 }

@@ -1,12 +1,9 @@
 //! `fueltwin simulate`: a synthetic trip to canonical CSV or a candump log.
 
-use std::io::BufWriter;
-
-use anyhow::Context;
-
-use crate::cli::args::SimulateArgs;
-use crate::cli::resolve;
+use crate::cli::args::{InputFormat, SimulateArgs};
+use crate::cli::{exit, io, ranges, resolve};
 use crate::sim::{simulate, write_csv, Cycle, Scenario};
+use std::io::Write as _;
 
 /// Builds the scenario from the arguments.
 pub fn scenario(a: &SimulateArgs) -> anyhow::Result<Scenario> {
@@ -15,7 +12,7 @@ pub fn scenario(a: &SimulateArgs) -> anyhow::Result<Scenario> {
         .iter()
         .map(|c| Cycle::named(c))
         .collect::<Result<Vec<_>, _>>()
-        .map_err(anyhow::Error::msg)?;
+        .map_err(|e| exit::usage(format!("--cycle: {e}")))?;
     let mut sc = Scenario::new(Cycle::concat(&parts));
     sc.ambient_c = a.ambient_c;
     sc.start_c = a.start_c;
@@ -28,52 +25,72 @@ pub fn scenario(a: &SimulateArgs) -> anyhow::Result<Scenario> {
     sc.noise_gps = a.noise_gps;
     sc.disturbance_kw = a.disturbance_kw;
     sc.seed = a.seed;
-    for (name, v, lo, hi) in [
-        ("--ambient-c", sc.ambient_c, -50.0, 60.0),
-        ("--start-c", sc.start_c.unwrap_or(20.0), -50.0, 120.0),
-        ("--hills", sc.hills_m, 0.0, 500.0),
-        ("--elevation-m", sc.elevation_m, -500.0, 5000.0),
-        ("--wind-kph", sc.wind_kph, -100.0, 100.0),
-        ("--payload-kg", sc.payload_kg, -300.0, 3000.0),
-        ("--noise-gps", sc.noise_gps, 0.0, 5.0),
-        ("--disturbance-kw", sc.disturbance_kw, 0.0, 50.0),
-        ("--ac-kw", sc.ac_kw.unwrap_or(1.0), 0.0, 15.0),
+    // The ranges of `ranges::RANGES` (clap checks them already; this keeps a library caller
+    // of `scenario` to the same bounds).
+    for (flag, v) in [
+        ("ambient-c", Some(sc.ambient_c)),
+        ("start-c", sc.start_c),
+        ("hills", Some(sc.hills_m)),
+        ("elevation-m", Some(sc.elevation_m)),
+        ("wind-kph", Some(sc.wind_kph)),
+        ("payload-kg", Some(sc.payload_kg)),
+        ("noise-gps", Some(sc.noise_gps)),
+        ("disturbance-kw", Some(sc.disturbance_kw)),
+        ("ac-kw", sc.ac_kw),
     ] {
-        if !(v.is_finite() && (lo..=hi).contains(&v)) {
-            anyhow::bail!("{name} {v}: must lie between {lo} and {hi}");
+        if let (Some(r), Some(v)) = (ranges::range_of(flag), v) {
+            r.check(v).map_err(exit::usage)?;
         }
     }
     Ok(sc)
 }
 
-/// Runs `simulate`.
+/// Runs `simulate`. With `--out -` the trip goes to standard output (CSV, or a candump log
+/// with `--format candump`) and the one-line summary to standard error.
 pub fn run(a: &SimulateArgs) -> anyhow::Result<()> {
     let vehicle = resolve::vehicle(a.truth_vehicle.as_deref())?;
     let sc = scenario(a)?;
     let ext = a.out.extension().and_then(|e| e.to_str()).unwrap_or("");
-    if ext != "csv" && ext != "log" {
-        anyhow::bail!(
-            "{}: simulate writes CSV (.csv) or a candump log (.log)",
-            a.out.display()
-        );
+    let candump = match (a.format, io::is_stdio(&a.out)) {
+        (InputFormat::Candump, _) => true,
+        (InputFormat::Csv, _) | (InputFormat::Auto, true) => false,
+        (InputFormat::Auto, false) => match ext {
+            "log" => true,
+            "csv" => false,
+            _ => {
+                return Err(exit::usage(format!(
+                    "{}: simulate writes CSV (.csv) or a candump log (.log); name the file so, or say which with --format csv|candump",
+                    a.out.display()
+                )))
+            }
+        },
+    };
+    if a.config.is_some() && !candump {
+        return Err(exit::usage(
+            "--config only applies to a candump log output (.log or --format candump)",
+        ));
     }
-    if a.config.is_some() && ext != "log" {
-        anyhow::bail!("--config only applies to a candump log (.log) output");
+    if let Some(c) = &a.config {
+        resolve::config(c)?;
     }
     let r = simulate(&vehicle, &sc);
-    let f = std::fs::File::create(&a.out)
-        .with_context(|| format!("cannot create {}", a.out.display()))?;
-    let mut w = BufWriter::new(f);
-    if ext == "log" {
+    let mut w = io::create_output(&a.out)?;
+    let written = if candump {
         crate::sim::candump_out::write_file(&r.records, a.config.as_deref(), &vehicle, &mut w)
-            .with_context(|| format!("cannot write {}", a.out.display()))?;
+            .map(|_| ())
     } else {
-        write_csv(&r.records, &mut w)
-            .with_context(|| format!("cannot write {}", a.out.display()))?;
+        write_csv(&r.records, &mut w).map_err(anyhow::Error::new)
+    };
+    let written = written.and_then(|()| w.flush().map_err(anyhow::Error::new));
+    if let Err(e) = written {
+        return Err(match e.downcast::<std::io::Error>() {
+            Ok(ioe) => io::write_error(&a.out, ioe),
+            Err(e) => e.context(format!("cannot write {}", io::name(&a.out, false))),
+        });
     }
-    println!(
+    let line = format!(
         "{}: {} on {}, {:.2} km, {:.0} s, truth {:.1} g = {:.2} mpg{}",
-        a.out.display(),
+        io::name(&a.out, false),
         sc.cycle.name,
         vehicle.name,
         r.distance_m / 1000.0,
@@ -86,5 +103,14 @@ pub fn run(a: &SimulateArgs) -> anyhow::Result<()> {
             String::new()
         }
     );
+    if io::is_stdio(&a.out) {
+        if crate::cli::say::level() >= crate::cli::say::Verbosity::Normal {
+            eprintln!("{line}");
+        }
+    } else {
+        use std::io::Write;
+        let mut out = std::io::stdout().lock();
+        writeln!(out, "{line}").map_err(|e| io::write_error(std::path::Path::new("-"), e))?;
+    }
     Ok(())
 }

@@ -31,7 +31,9 @@ fn check_iface(name: &str) -> anyhow::Result<()> {
         || name.len() > 15
         || !name.bytes().all(|b| b.is_ascii_graphic() && b != b'/')
     {
-        anyhow::bail!("--to-can: `{name}` is not an interface name (1 to 15 printable characters)");
+        return Err(crate::cli::exit::usage(format!(
+            "--to-can: `{name}` is not an interface name (1 to 15 printable characters)"
+        )));
     }
     Ok(())
 }
@@ -46,13 +48,17 @@ impl Targets {
                     check_iface(to)?;
                     check_iface(from)?;
                     if t.pairs.insert(from.to_string(), to.to_string()).is_some() {
-                        anyhow::bail!("--to-can: log interface {from} is mapped twice");
+                        return Err(crate::cli::exit::usage(format!(
+                            "--to-can: log interface {from} is mapped twice"
+                        )));
                     }
                 }
                 None => {
                     check_iface(s)?;
                     if t.rest.replace(s.clone()).is_some() {
-                        anyhow::bail!("--to-can: give at most one interface without `=LOGIFACE`");
+                        return Err(crate::cli::exit::usage(
+                            "--to-can: give at most one interface without `=LOGIFACE`",
+                        ));
                     }
                 }
             }
@@ -77,19 +83,25 @@ pub fn due(ts_us: u64, t0_us: u64, speed: f64) -> Duration {
 /// Runs `replay --to-can`.
 pub fn run(a: &ReplayArgs) -> anyhow::Result<()> {
     let [file] = a.files.as_slice() else {
-        anyhow::bail!(
+        return Err(crate::cli::exit::usage(format!(
             "--to-can plays one candump log; {} files given",
             a.files.len()
-        );
+        )));
     };
     if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= 1000.0) {
-        anyhow::bail!("--speed {}: must be above 0 and at most 1000", a.speed);
+        return Err(crate::cli::exit::usage(format!(
+            "--speed {}: must be above 0 and at most 1000",
+            a.speed
+        )));
     }
     if a.out.is_some() || a.summary_json.is_some() {
-        anyhow::bail!("--to-can plays the log; --out and --summary-json do not apply");
+        return Err(crate::cli::exit::usage(
+            "--to-can plays the log; --out and --summary-json do not apply",
+        ));
     }
     let targets = Targets::parse(&a.to_can)?;
-    let f = std::fs::File::open(file).with_context(|| format!("cannot open {}", file.display()))?;
+    let f = std::fs::File::open(file)
+        .map_err(|e| crate::cli::exit::io(format!("cannot open {}: {e}", file.display())))?;
     let mut reader = CandumpReader::new(BufReader::with_capacity(1 << 16, f));
     let mut sockets: BTreeMap<String, socketcan::CanFdSocket> = BTreeMap::new();
     let start = Instant::now();

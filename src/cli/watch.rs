@@ -47,7 +47,9 @@ fn parse_speed(s: &str) -> Result<f64, String> {
 /// wrong path is an ordinary error message.
 pub fn run(a: &WatchArgs) -> anyhow::Result<()> {
     if a.replay.is_none() && a.speed != 1.0 {
-        anyhow::bail!("--speed only applies to --replay: the daemon runs at real time");
+        return Err(crate::cli::exit::usage(
+            "--speed only applies to --replay: the daemon runs at real time",
+        ));
     }
     let stale_after_s = default_stale_after_s();
     let cfg = match &a.replay {
@@ -55,11 +57,12 @@ pub fn run(a: &WatchArgs) -> anyhow::Result<()> {
             let vehicle = resolve::vehicle(a.vehicle.as_deref())?;
             let map = resolve::column_map(a.inputs.as_deref())?;
             let trace = load_trace(file, &map, &vehicle)?;
-            for w in &trace.warnings {
-                eprintln!("warning: {w}");
-            }
+            crate::cli::load::print_warnings(&trace);
             if trace.span().is_none() {
-                anyhow::bail!("{}: no vehicle speed samples to replay", file.display());
+                return Err(crate::cli::exit::data(format!(
+                    "{}: nothing usable: no vehicle speed samples to replay",
+                    file.display()
+                )));
             }
             AppConfig {
                 label: format!("{} · {}", file.display(), vehicle.name),
