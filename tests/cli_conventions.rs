@@ -469,6 +469,18 @@ fn several_files_keep_their_own_summaries() {
         assert!(j[k].is_number(), "{k}");
     }
     assert_eq!(j["fueltwin_version"], env!("CARGO_PKG_VERSION"));
+    // The estimate stream over several files names the file of each row.
+    let est = tmp("multi-est.csv");
+    let o = run(&["replay", s(csv), s(log), "--out", s(&est), "-q"]);
+    assert_eq!(code(&o), 0, "{}", all(&o));
+    let text = std::fs::read_to_string(&est).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    assert_eq!(header.last(), Some(&"file"), "{header:?}");
+    let last_col = |l: &str| l.rsplit(',').next().unwrap().to_string();
+    let files_seen: std::collections::BTreeSet<String> =
+        text.lines().skip(1).map(last_col).collect();
+    assert_eq!(files_seen.len(), 2, "{files_seen:?}");
+    assert!(files_seen.iter().any(|f| f.ends_with("udds.log")));
     assert_eq!(j["mode"], "observer");
     assert_eq!(j["ambient_c"], 22.0);
     assert!(j["effects"].is_array());

@@ -103,17 +103,22 @@ pub fn run(a: &ReplayArgs) -> anyhow::Result<()> {
             || a.summary_json.as_deref().is_some_and(io::is_stdio),
     };
     let out_path = a.out.as_deref().unwrap_or(Path::new("-"));
+    let several = a.files.len() > 1;
     let mut stream = match &a.out {
         Some(p) => {
             let w = io::create_output(p)?;
-            Some(CsvStream::new(w).map_err(|e| io::write_error(p, e))?)
+            let s = if several {
+                CsvStream::with_file_column(w)
+            } else {
+                CsvStream::new(w)
+            };
+            Some(s.map_err(|e| io::write_error(p, e))?)
         }
         None => None,
     };
     let mut per_file: Vec<Summary> = Vec::new();
     let mut failed: Vec<(String, anyhow::Error)> = Vec::new();
     let mut progress = say::Progress::new("replay", a.files.len() as u64);
-    let several = a.files.len() > 1;
     for file in &a.files {
         let name = io::name(file, true);
         let trace = match load::trace(file, &reader, &vehicle) {
@@ -132,7 +137,12 @@ pub fn run(a: &ReplayArgs) -> anyhow::Result<()> {
                 return;
             }
             if let Some(out) = stream.as_mut() {
-                if let Err(e) = out.write(r) {
+                let w = if several {
+                    out.write_in_file(r, &name)
+                } else {
+                    out.write(r)
+                };
+                if let Err(e) = w {
                     io_err = Some(e);
                 }
             }
