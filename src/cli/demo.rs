@@ -9,6 +9,18 @@ use crate::model::Effect;
 use crate::replay::{replay_trace, ReplayOptions, Summary};
 use crate::sim::{simulate, to_trace, Cycle, Scenario};
 
+/// `println!` that returns a closed pipe as an error (`fueltwin demo | head` ends quietly)
+/// instead of panicking.
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let mut o = std::io::stdout().lock();
+        writeln!(o, $($t)*)
+            .and_then(|()| o.flush())
+            .map_err(|e| crate::cli::io::write_error(std::path::Path::new("-"), e))?;
+    }};
+}
+
 /// Runs the demo.
 pub fn run() -> anyhow::Result<()> {
     let vehicle = resolve::vehicle(None)?;
@@ -20,8 +32,8 @@ pub fn run() -> anyhow::Result<()> {
     sc.hills_m = 20.0;
     sc.seed = 7;
     let hidden = Effect::Grade;
-    println!("fueltwin demo: a trip with a hidden effect, replayed without it and with it\n");
-    println!(
+    outln!("fueltwin demo: a trip with a hidden effect, replayed without it and with it\n");
+    outln!(
         "truth:   {} on {}, {:.0} °C, hot start, rolling hills {:.0} m high every {:.0} km (grade up to {:.1} %),\n         flow-meter noise {:.3} g/s (seed {})",
         vehicle.name,
         sc.cycle.name,
@@ -33,7 +45,7 @@ pub fn run() -> anyhow::Result<()> {
         sc.seed
     );
     let r = simulate(&vehicle, &sc);
-    println!(
+    outln!(
         "         {:.2} km, {:.0} g of fuel, {:.2} mpg\n",
         r.distance_m / 1000.0,
         r.fuel_true_g,
@@ -53,48 +65,49 @@ pub fn run() -> anyhow::Result<()> {
     let s_on = replay_trace(&trace, &with, &opts, |rec| {
         grade_g += rec.estimate.effect_fuel_gps[hidden.index()] * 0.1
     });
-    let line = |label: &str, s: &Summary| {
-        println!(
+    let line = |label: &str, s: &Summary| -> anyhow::Result<()> {
+        outln!(
             "{label:<28} predicted {:>7.1} g vs measured {:>7.1} g   fuel error {:>+6.2} %   rate RMSE {:.4} g/s",
             s.fuel_predicted_g,
             s.fuel_measured_g,
             s.fuel_error_pct.unwrap_or(f64::NAN),
             s.rate_rmse_gps.unwrap_or(f64::NAN)
         );
+        Ok(())
     };
-    line(&format!("replay, `{hidden}` off:"), &s_off);
-    line(&format!("replay, `{hidden}` on:"), &s_on);
+    line(&format!("replay, `{hidden}` off:"), &s_off)?;
+    line(&format!("replay, `{hidden}` on:"), &s_on)?;
     let (a, b) = (
         s_off.rate_rmse_gps.unwrap_or(0.0),
         s_on.rate_rmse_gps.unwrap_or(0.0),
     );
-    println!(
+    outln!(
         "\nthe gap: rate RMSE {a:.4} -> {b:.4} g/s ({:.0} % smaller; the flow-meter noise floor is {:.3} g/s);",
         100.0 * (1.0 - b / a.max(1e-12)),
         sc.noise_gps
     );
-    println!(
+    outln!(
         "         `{hidden}` accounts for {grade_g:+.1} g over the trip in the model's attribution (climbs cost, descents refund)."
     );
 
     // Now without being told: the diagnosis searches the effect library itself.
-    println!("\nfueltwin diagnose, starting from the model without `{hidden}`:\n");
+    outln!("\nfueltwin diagnose, starting from the model without `{hidden}`:\n");
     let data = Dataset {
         trips: vec![Trip::from_trace(&trace, opts.stale_after_s)],
         config: opts.config,
     };
     let (report, found) = diagnose(&data, &without, &Options::default());
-    print!("{}", report.summary());
+    outln!("{}", report.summary().trim_end_matches('\n'));
     let named = report.added.first().map(|a| a.effect.as_str());
     let s_found = replay_trace(&trace, &found, &opts, |_| {});
-    line("replay with what it found:", &s_found);
+    line("replay with what it found:", &s_found)?;
     match named {
         Some(n) if n == hidden.name() => {
-            println!("\nit named the hidden effect, `{n}`, and the gap closed to the noise floor.")
+            outln!("\nit named the hidden effect, `{n}`, and the gap closed to the noise floor.")
         }
-        Some(n) => println!("\nit named `{n}`, not the hidden `{hidden}`: see the report above."),
-        None => println!("\nit named nothing: see the report above."),
+        Some(n) => outln!("\nit named `{n}`, not the hidden `{hidden}`: see the report above."),
+        None => outln!("\nit named nothing: see the report above."),
     }
-    println!("\nnext: `fueltwin simulate --cycle udds --hills 20 --out trip.csv`, then `fueltwin diagnose trip.csv --baseline --report report.html`.");
+    outln!("\nnext: `fueltwin simulate --cycle udds --hills 20 --out trip.csv`, then `fueltwin diagnose trip.csv --baseline --report report.html`.");
     Ok(())
 }

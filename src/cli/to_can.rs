@@ -113,7 +113,7 @@ pub fn run(a: &ReplayArgs) -> anyhow::Result<()> {
             Err(e) => {
                 bad += 1;
                 if bad <= 10 {
-                    eprintln!("warning: {}: {e}", file.display());
+                    crate::cli::say::warn(format!("{}: {e}", file.display()));
                 }
                 continue;
             }

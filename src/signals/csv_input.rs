@@ -308,6 +308,12 @@ pub fn read_csv_from<R: std::io::Read>(
         .headers()
         .map_err(|e| fmt(format!("line 1: cannot read the header: {e}")))?
         .clone();
+    if headers.iter().all(str::is_empty) {
+        return Err(fmt(
+            "empty: no header line; a CSV input starts with a header such as time_s,speed_kph,fuel_rate_gps"
+                .into(),
+        ));
+    }
     let density = map
         .fuel_density_kg_per_l
         .unwrap_or(vehicle_density_kg_per_l);
