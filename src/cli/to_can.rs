@@ -100,9 +100,11 @@ pub fn run(a: &ReplayArgs) -> anyhow::Result<()> {
         ));
     }
     let targets = Targets::parse(&a.to_can)?;
-    let f = std::fs::File::open(file)
-        .map_err(|e| crate::cli::exit::io(format!("cannot open {}: {e}", file.display())))?;
-    let mut reader = CandumpReader::new(BufReader::with_capacity(1 << 16, f));
+    // `-` plays standard input (`candump -L can0 | … | fueltwin replay - --to-can vcan0`).
+    let mut reader = CandumpReader::new(BufReader::with_capacity(
+        1 << 16,
+        crate::cli::io::open_input(file)?,
+    ));
     let mut sockets: BTreeMap<String, socketcan::CanFdSocket> = BTreeMap::new();
     let start = Instant::now();
     let mut t0 = None;
@@ -113,7 +115,7 @@ pub fn run(a: &ReplayArgs) -> anyhow::Result<()> {
             Err(e) => {
                 bad += 1;
                 if bad <= 10 {
-                    crate::cli::say::warn(format!("{}: {e}", file.display()));
+                    crate::cli::say::warn(format!("{}: {e}", crate::cli::io::name(file, true)));
                 }
                 continue;
             }
