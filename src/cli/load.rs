@@ -86,36 +86,6 @@ pub fn setup(
     ))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn bus_pairs_parse_and_bad_ones_are_usage_errors() {
-        let p = parse_bus(&["vehicle=vcan0".into()]).unwrap();
-        assert_eq!(p, vec![("vehicle".to_string(), "vcan0".to_string())]);
-        for bad in ["vehicle", "=vcan0", "vehicle="] {
-            let e = parse_bus(&[bad.to_string()]).unwrap_err();
-            assert_eq!(exit::code_of(&e), 2, "{bad}");
-        }
-        let map = crate::daemon::config::Config::builtin(None).unwrap().map;
-        let m = map
-            .with_interfaces(&[("vehicle".into(), "vcan0".into())])
-            .unwrap();
-        assert_eq!(m.bus_for_interface("vcan0"), Some(0));
-        let e = map
-            .with_interfaces(&[("powertrain".into(), "vcan0".into())])
-            .unwrap_err();
-        assert!(
-            e.contains("vehicle") && e.contains("instrumentation"),
-            "{e}"
-        );
-        assert!(map
-            .with_interfaces(&[("vehicle".into(), "can1".into())])
-            .is_err());
-    }
-}
-
 /// At most one input may be `-`.
 pub fn one_stdin(files: &[std::path::PathBuf]) -> anyhow::Result<()> {
     if files.iter().filter(|f| io::is_stdio(f)).count() > 1 {
@@ -188,5 +158,35 @@ pub fn print_warnings(trace: &Trace) {
             trace.origin,
             trace.warning_count - trace.warnings.len()
         ));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bus_pairs_parse_and_bad_ones_are_usage_errors() {
+        let p = parse_bus(&["vehicle=vcan0".into()]).unwrap();
+        assert_eq!(p, vec![("vehicle".to_string(), "vcan0".to_string())]);
+        for bad in ["vehicle", "=vcan0", "vehicle="] {
+            let e = parse_bus(&[bad.to_string()]).unwrap_err();
+            assert_eq!(exit::code_of(&e), 2, "{bad}");
+        }
+        let map = crate::daemon::config::Config::builtin(None).unwrap().map;
+        let m = map
+            .with_interfaces(&[("vehicle".into(), "vcan0".into())])
+            .unwrap();
+        assert_eq!(m.bus_for_interface("vcan0"), Some(0));
+        let e = map
+            .with_interfaces(&[("powertrain".into(), "vcan0".into())])
+            .unwrap_err();
+        assert!(
+            e.contains("vehicle") && e.contains("instrumentation"),
+            "{e}"
+        );
+        assert!(map
+            .with_interfaces(&[("vehicle".into(), "can1".into())])
+            .is_err());
     }
 }
