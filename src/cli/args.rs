@@ -9,7 +9,12 @@ use crate::cli::mode::ModeArg;
 /// fueltwin: real-time fuel-rate estimation with a thermally sensitive powertrain model, and
 /// the tools to find why model and measurement disagree.
 #[derive(Debug, Parser)]
-#[command(name = "fueltwin", version, about)]
+#[command(
+    name = "fueltwin",
+    version,
+    about,
+    after_help = "Exit status: 0 done; 1 another failure; 2 usage (a bad flag, an option out of its range, a broken vehicle file, column map or configuration); 3 the input held nothing usable; 4 a file could not be opened, read or written; 5 the result was refused by its own checks.\n`-` as a file is standard input or output. -q: errors only; -v: notes too; FUELTWIN_LOG sets the log filter."
+)]
 pub struct Cli {
     /// Errors only: no warnings, notes or progress (FUELTWIN_LOG default `error`).
     #[arg(short, long, global = true, conflicts_with = "verbose")]
