@@ -1574,7 +1574,7 @@ pub fn read_candump<R: BufRead>(input: R, origin: &str, map: &Arc<CanMap>) -> (T
                     warn(
                         &mut builder.trace,
                         format!(
-                            "{origin}: line {line}: interface `{name}` is not a configured bus ({}); its frames are skipped",
+                            "{origin}: line {line}: interface `{name}` is not a configured bus ({}); its frames are skipped (offline, `--bus NAME={name}` reads a bus from it)",
                             map.buses
                                 .iter()
                                 .map(|b| format!("{} = {}", b.interface, b.name))
