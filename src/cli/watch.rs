@@ -3,8 +3,7 @@
 
 use std::path::PathBuf;
 
-use crate::cli::resolve;
-use crate::replay::{load_trace, ReplayOptions};
+use crate::replay::ReplayOptions;
 use crate::signals::default_stale_after_s;
 use crate::watch::markers::{replay_markers_path, SOCKET_MARKERS};
 use crate::watch::source::{Backoff, SourceSpec, DEFAULT_SOCKET};
@@ -16,7 +15,8 @@ pub struct WatchArgs {
     /// The daemon's estimate socket, JSON lines [default: /run/fueltwin/estimates.sock].
     #[arg(long, value_name = "PATH", conflicts_with = "replay")]
     pub socket: Option<PathBuf>,
-    /// Replay a CSV file through the estimator instead of reading the daemon.
+    /// Replay a CSV file (or candump log) through the estimator instead of reading the daemon;
+    /// `-` reads it from standard input.
     #[arg(long, value_name = "FILE")]
     pub replay: Option<PathBuf>,
     /// Replay speed, times real time.
@@ -54,10 +54,14 @@ pub fn run(a: &WatchArgs) -> anyhow::Result<()> {
     let stale_after_s = default_stale_after_s();
     let cfg = match &a.replay {
         Some(file) => {
-            let vehicle = resolve::vehicle(a.vehicle.as_deref())?;
-            let map = resolve::column_map(a.inputs.as_deref())?;
-            let trace = load_trace(file, &map, &vehicle)?;
-            crate::cli::load::print_warnings(&trace);
+            // `-` reads the whole file from standard input first; the terminal view then reads
+            // keys from the terminal itself.
+            let (vehicle, reader) = crate::cli::load::setup(
+                a.vehicle.as_deref(),
+                a.inputs.as_deref(),
+                &crate::cli::args::CanInputArgs::default(),
+            )?;
+            let trace = crate::cli::load::trace(file, &reader, &vehicle)?;
             if trace.span().is_none() {
                 return Err(crate::cli::exit::data(format!(
                     "{}: nothing usable: no vehicle speed samples to replay",
@@ -65,11 +69,14 @@ pub fn run(a: &WatchArgs) -> anyhow::Result<()> {
                 )));
             }
             AppConfig {
-                label: format!("{} · {}", file.display(), vehicle.name),
-                markers: a
-                    .markers
-                    .clone()
-                    .unwrap_or_else(|| replay_markers_path(file)),
+                label: format!("{} · {}", crate::cli::io::name(file, true), vehicle.name),
+                markers: a.markers.clone().unwrap_or_else(|| {
+                    if crate::cli::io::is_stdio(file) {
+                        PathBuf::from(SOCKET_MARKERS)
+                    } else {
+                        replay_markers_path(file)
+                    }
+                }),
                 source: SourceSpec::Replay {
                     trace: Box::new(trace),
                     vehicle: Box::new(vehicle),
