@@ -305,6 +305,23 @@ fn reading_nothing_usable_exits_3_and_says_why() {
     assert_eq!(code(&o), 3, "{}", all(&o));
     assert_eq!(out(&o).matches("rate RMSE").count(), 3, "{}", all(&o));
     assert!(err(&o).contains("1 of 3 files"), "{}", err(&o));
+    // diagnose and calibrate need every trip: the bad one is named, nothing is fitted.
+    let o = run(&["diagnose", s(csv), s(&rnd)]);
+    assert_eq!(code(&o), 3, "{}", all(&o));
+    assert!(
+        err(&o).contains("random.log") && out(&o).is_empty(),
+        "{}",
+        all(&o)
+    );
+    let o = run(&[
+        "calibrate",
+        s(csv),
+        s(&empty),
+        "--vehicle",
+        "ford-fusion-2011",
+    ]);
+    assert_eq!(code(&o), 3, "{}", all(&o));
+    assert!(err(&o).contains("empty.log"), "{}", all(&o));
 }
 
 fn rename_ifaces(log: &Path) -> String {
