@@ -8,6 +8,7 @@ use serde::Serialize;
 use crate::cli::exit;
 use crate::estimator::{Estimator, EstimatorConfig, LITRES_PER_GALLON, METRES_PER_MILE};
 use crate::model::Vehicle;
+use crate::signals::plausible::Plausible;
 use crate::signals::{default_stale_after_s, read_csv, ColumnMap, Trace, CHANNEL_COUNT};
 use crate::stream::StreamRecord;
 
@@ -198,7 +199,9 @@ pub fn load_trace_with(
             load_log_trace(r, &name, vehicle, can)?
         }
         FileFormat::Csv => {
-            read_csv(path, map, vehicle.fuel.density_kg_per_l).map_err(csv_failure)?
+            let mut t = read_csv(path, map, vehicle.fuel.density_kg_per_l).map_err(csv_failure)?;
+            Plausible::for_vehicle(vehicle).retain(&mut t);
+            t
         }
     };
     check_span(&trace)?;
@@ -217,13 +220,18 @@ pub fn load_trace_from<R: std::io::BufRead>(
 ) -> anyhow::Result<Trace> {
     let trace = match format {
         FileFormat::Candump => load_log_trace(reader, origin, vehicle, can)?,
-        FileFormat::Csv => crate::signals::csv_input::read_csv_from(
-            reader,
-            origin,
-            map,
-            vehicle.fuel.density_kg_per_l,
-        )
-        .map_err(csv_failure)?,
+        FileFormat::Csv => {
+            let mut t = crate::signals::csv_input::read_csv_from(
+                reader,
+                origin,
+                map,
+                vehicle.fuel.density_kg_per_l,
+            )
+            .map_err(csv_failure)?;
+            // The CAN decoder applies the same bounds to candump logs as it reads them.
+            Plausible::for_vehicle(vehicle).retain(&mut t);
+            t
+        }
     };
     check_span(&trace)?;
     Ok(trace)
@@ -320,10 +328,12 @@ fn load_log_trace<R: std::io::BufRead>(
     map: Option<&std::sync::Arc<crate::signals::can_map::CanMap>>,
 ) -> anyhow::Result<Trace> {
     let map = match map {
-        Some(m) if m.fuel == vehicle.fuel => std::sync::Arc::clone(m),
+        Some(m) if m.fuel == vehicle.fuel && m.plausible == Plausible::for_vehicle(vehicle) => {
+            std::sync::Arc::clone(m)
+        }
         Some(m) => {
             let mut m = (**m).clone();
-            m.fuel = vehicle.fuel.clone();
+            m.set_vehicle(vehicle);
             std::sync::Arc::new(m)
         }
         None => {

@@ -356,3 +356,80 @@ fn a_frozen_engine_speed_is_stuck_offline_too() {
     );
     assert_eq!(st_plain.stuck_events, 0);
 }
+
+/// What no car of this kind can do is refused, counted and kept out of the totals, from a
+/// candump log (the CAN decoder, as live) and from a CSV (offline): a flow meter reading
+/// 60 mL/s for 5 s (44.7 g/s from an engine whose full load burns about 15) and a one-sample
+/// 200 km/h speed spike at 40 km/h. Before, the trip's measured fuel more than doubled and
+/// the spike drove the model to 7,244 rpm.
+#[test]
+fn implausible_fuel_and_speed_spikes_are_refused_and_counted() {
+    let v = resolve::vehicle(None).unwrap();
+    let mut sc = Scenario::new(Cycle::named("udds").unwrap());
+    sc.start_c = Some(20.0);
+    let clean = common::window(&simulate(&v, &sc).records, 20, 200);
+    let mut bad = clean.clone();
+    for r in &mut bad[600..650] {
+        r.fuel_rate_gps = 60.0 * v.fuel.density_kg_per_l;
+    }
+    let spike = bad
+        .iter()
+        .position(|r| r.time_s > 100.0 && (30.0..60.0).contains(&r.speed_kph))
+        .expect("a sample at town speed");
+    bad[spike].speed_kph = 200.0;
+    let cfg = Config::builtin(Some(&v)).unwrap();
+    let totals = |log: &[u8]| {
+        let (trace, stats) = read_candump(log, "bad.log", &cfg.map);
+        let s = replay_trace(&trace, &v, &ReplayOptions::default(), |_| {});
+        (s, stats.rejected_values)
+    };
+    let (s_clean, rej_clean) = totals(&common::candump_of(&clean, &v));
+    let (s_bad, rej_bad) = totals(&common::candump_of(&bad, &v));
+    let pct = |a: f64, b: f64| 100.0 * (a - b) / b;
+    println!(
+        "candump: measured {:.1} g against {:.1} g clean ({:+.2} %), predicted {:+.2} %, rejected {rej_bad} (clean {rej_clean})",
+        s_bad.fuel_measured_g,
+        s_clean.fuel_measured_g,
+        pct(s_bad.fuel_measured_g, s_clean.fuel_measured_g),
+        pct(s_bad.fuel_predicted_g, s_clean.fuel_predicted_g)
+    );
+    assert_eq!(rej_clean, 0, "a clean trip loses nothing");
+    assert!(
+        rej_bad >= 50,
+        "every bad meter frame and the spike counted: {rej_bad}"
+    );
+    // Five seconds of the meter are missing (held over its staleness limit, then stale).
+    assert!(pct(s_bad.fuel_measured_g, s_clean.fuel_measured_g).abs() < 5.0);
+    assert!(pct(s_bad.fuel_predicted_g, s_clean.fuel_predicted_g).abs() < 0.5);
+
+    let csv = tmp("implausible.csv");
+    write_csv(&bad, &mut std::fs::File::create(&csv).unwrap()).unwrap();
+    let trace = load_trace(&csv, &ColumnMap::canonical(), &v).unwrap();
+    let named: Vec<&String> = trace
+        .warnings
+        .iter()
+        .filter(|w| w.contains("implausible"))
+        .collect();
+    assert_eq!(named.len(), 2, "{:?}", trace.warnings);
+    assert!(named
+        .iter()
+        .any(|w| w.contains("speed_kph 1 implausible value")));
+    assert!(named
+        .iter()
+        .any(|w| w.contains("fuel_rate_gps 50 implausible values")));
+    let s = replay_trace(&trace, &v, &ReplayOptions::default(), |_| {});
+    let max_rpm = {
+        let mut m: f64 = 0.0;
+        replay_trace(&trace, &v, &ReplayOptions::default(), |r| {
+            m = m.max(r.estimate.engine_rpm_modelled)
+        });
+        m
+    };
+    println!(
+        "CSV: measured {:.1} g ({:+.2} %), highest modelled engine speed {max_rpm:.0} rpm",
+        s.fuel_measured_g,
+        pct(s.fuel_measured_g, s_clean.fuel_measured_g)
+    );
+    assert!(pct(s.fuel_measured_g, s_clean.fuel_measured_g).abs() < 5.0);
+    assert!(max_rpm < v.engine.redline_rpm, "{max_rpm}");
+}

@@ -63,7 +63,7 @@ pub fn setup(
             .map)
             .clone(),
     };
-    map.fuel = vehicle.fuel.clone();
+    map.set_vehicle(&vehicle);
     let renames = parse_bus(&can.bus)?;
     if !renames.is_empty() {
         map = map

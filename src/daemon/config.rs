@@ -282,7 +282,7 @@ impl Config {
                 .map_err(|e| err(origin, "vehicle", format!("{e:#}")))?,
         };
         let mut dbcs = DbcResolver::new(base);
-        let map = CanMap::build(
+        let mut map = CanMap::build(
             MapSpec {
                 buses: &file.bus,
                 inputs: &file.inputs,
@@ -292,6 +292,7 @@ impl Config {
             &mut dbcs,
             &vehicle.fuel,
         )?;
+        map.set_vehicle(&vehicle);
 
         let e = &file.estimator;
         let mut estimator = EstimatorConfig::default();

@@ -278,10 +278,12 @@ impl Ticker {
             if let Some((tx, every)) = &self.state {
                 if last_save.elapsed() >= *every {
                     last_save = Instant::now();
+                    // Stamped on the wall clock (a played log's time is not the time the
+                    // car is parked from).
                     let _ = tx.try_send(SavedState::new(
                         &est.thermal_state(),
                         last_ambient_c,
-                        unix_offset_s + now,
+                        unix_offset_s + self.clock.now_s(),
                     ));
                 }
             }

@@ -53,6 +53,7 @@ use crate::can::{CandumpReader, Dbc, FrameProblem, InterfaceId, SignalValue};
 use crate::model::params::Fuel;
 use crate::signals::channel::{Channel, CHANNEL_COUNT};
 use crate::signals::flow_meter::{FlowMeter, MeterParams, MeterReading, RateSource, TotalStep};
+use crate::signals::plausible::Plausible;
 pub use crate::signals::sample::{Sample, MAX_SOURCES};
 use crate::signals::stuck::StuckClock;
 use crate::signals::trace::{default_stale_after_s, Trace};
@@ -436,6 +437,17 @@ pub struct CanMap {
     pub meters: Vec<MeterDef>,
     /// The fuel whose density converts volumes (copied from the vehicle).
     pub fuel: Fuel,
+    /// What the vehicle can physically do: values beyond it are rejected like values out of
+    /// range ([`Plausible::for_vehicle`]; set with the vehicle, else only the speed-rate bound).
+    pub plausible: Plausible,
+}
+
+impl CanMap {
+    /// The map with the vehicle's fuel (volumes to mass) and physical bounds.
+    pub fn set_vehicle(&mut self, v: &crate::model::Vehicle) {
+        self.fuel = v.fuel.clone();
+        self.plausible = Plausible::for_vehicle(v);
+    }
 }
 
 /// Loads DBC files once each, finding relative paths from a base folder, the working
@@ -1158,6 +1170,7 @@ impl CanMap {
             sources,
             meters,
             fuel: fuel.clone(),
+            plausible: Plausible::default(),
         })
     }
 
@@ -1261,6 +1274,8 @@ pub struct BusDecoder {
     bus: usize,
     values: Vec<Option<SignalValue>>,
     meters: Vec<Option<FlowMeter>>,
+    /// The vehicle's physical bounds with this bus's speed-rate state.
+    plausible: Plausible,
     /// What was rejected so far.
     pub counters: DecodeCounters,
 }
@@ -1275,6 +1290,7 @@ impl BusDecoder {
             .map(|m| (m.bus == bus).then(|| FlowMeter::new(m.params, map.fuel.clone())))
             .collect();
         BusDecoder {
+            plausible: map.plausible.clone(),
             map,
             bus,
             values: vec![None; n],
@@ -1353,7 +1369,9 @@ impl BusDecoder {
             }
             let x = v.physical * a.scale + a.offset;
             let (lo, hi) = a.channel.valid_range();
-            if !(x.is_finite() && (lo..=hi).contains(&x)) {
+            if !(x.is_finite() && (lo..=hi).contains(&x))
+                || !self.plausible.accept(a.channel, a.priority, t_s, x)
+            {
                 self.counters.out_of_range += 1;
                 continue;
             }
@@ -1387,7 +1405,12 @@ impl BusDecoder {
                 }
                 if let Some(g) = gps {
                     let (lo, hi) = Channel::FuelRate.valid_range();
-                    if g.is_finite() && (lo..=hi).contains(&g) {
+                    if g.is_finite()
+                        && (lo..=hi).contains(&g)
+                        && self
+                            .plausible
+                            .accept(Channel::FuelRate, def.priority, t_s, g)
+                    {
                         samples += 1;
                         sink(Sample {
                             channel: Channel::FuelRate,

@@ -9,6 +9,9 @@
 use crate::estimator::Inputs;
 use crate::signals::channel::{Channel, CHANNEL_COUNT};
 
+/// Warnings kept in full per trace; the rest are counted.
+pub const MAX_WARNINGS: usize = 50;
+
 /// Timed samples of every channel, in canonical units.
 #[derive(Debug, Clone, Default)]
 pub struct Trace {
@@ -41,6 +44,19 @@ impl Trace {
             return;
         }
         s.push((t, value));
+    }
+
+    /// Keeps the samples of `ch` for which `keep(time, value)` holds, in order.
+    pub fn retain_samples(&mut self, ch: Channel, mut keep: impl FnMut(f64, f64) -> bool) {
+        self.series[ch.index()].retain(|&(t, v)| keep(t, v));
+    }
+
+    /// Records a warning (the first [`MAX_WARNINGS`] in full, all counted).
+    pub fn warn(&mut self, msg: String) {
+        self.warning_count += 1;
+        if self.warnings.len() < MAX_WARNINGS {
+            self.warnings.push(msg);
+        }
     }
 
     /// Samples of one channel, (time s, value).
