@@ -1369,8 +1369,9 @@ impl BusDecoder {
             }
             let x = v.physical * a.scale + a.offset;
             let (lo, hi) = a.channel.valid_range();
-            if !(x.is_finite() && (lo..=hi).contains(&x))
-                || !self.plausible.accept(a.channel, a.priority, t_s, x)
+            if !(x.is_finite()
+                && (lo..=hi).contains(&x)
+                && self.plausible.accept(a.channel, a.priority, t_s, x))
             {
                 self.counters.out_of_range += 1;
                 continue;
