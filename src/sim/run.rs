@@ -1,14 +1,17 @@
 //! The forward "truth" simulation: a driver follows the cycle within the engine's full-load
 //! power, the model (in simulation mode, on its own thermal states) yields every signal a logger
-//! would record, and the flow meter adds seeded noise.
+//! would record (engine torque as the ECU reports it, within the engine's physical range), and
+//! the flow meter adds seeded noise on a non-negative flow.
 //!
 //! It drives the same [`Estimator`] as replay does, so a trip simulated with vehicle V and
-//! replayed with vehicle V leaves a residual of exactly the injected noise.
+//! replayed with vehicle V leaves a residual of exactly the injected noise (zero during fuel
+//! cut-off, where the meter reads 0).
 
 use std::io::Write;
 
 use crate::estimator::{Estimate, Estimator, EstimatorConfig, Inputs, Mode};
 use crate::model::ambient::standard_pressure_pa;
+use crate::model::engine::{max_power_w, EngineConstants};
 use crate::model::Vehicle;
 use crate::signals::{Channel, Trace};
 use crate::sim::rng::Rng;
@@ -122,6 +125,7 @@ pub fn simulate(base: &Vehicle, sc: &Scenario) -> SimResult {
     let mut dist_left_s = -60.0 * (1.0 - rng.uniform()).ln();
     let fuel_per_w = 1000.0 / (v.engine.indicated_efficiency * v.fuel.lhv_j_per_kg);
     let h_start = sc.elevation_at(0.0);
+    let engine_k = EngineConstants::new(&v.engine);
     for k in 0..steps {
         let t = k as f64 * dt;
         let target = sc.cycle.speed_at(t);
@@ -161,7 +165,8 @@ pub fn simulate(base: &Vehicle, sc: &Scenario) -> SimResult {
         x_m += e.power.road.mean_speed_mps * dt;
         v_prev = v1;
 
-        // Flow meter: truth plus disturbance plus seeded noise.
+        // Flow meter: truth plus disturbance plus seeded noise, never negative (see
+        // [`flow_meter_reading`]); the noise is drawn every step so the seed fixes the sequence.
         dist_left_s -= dt;
         if dist_left_s <= 0.0 {
             dist_on = !dist_on;
@@ -173,7 +178,7 @@ pub fn simulate(base: &Vehicle, sc: &Scenario) -> SimResult {
         } else {
             0.0
         };
-        let measured = e.fuel_predicted_gps + dist_kw * 1000.0 * fuel_per_w + noise;
+        let measured = flow_meter_reading(e.fuel_predicted_gps, dist_kw * 1000.0 * fuel_per_w, noise);
         fuel_true_g += e.fuel_predicted_gps * dt;
 
         let p = &e.power;
@@ -191,7 +196,7 @@ pub fn simulate(base: &Vehicle, sc: &Scenario) -> SimResult {
             engine_rpm: e.engine_rpm_modelled,
             pedal_pct: e.load_pct,
             gear: e.gear_modelled,
-            engine_torque_nm: if omega > 1.0 { p.brake_w / omega } else { 0.0 },
+            engine_torque_nm: ecu_engine_torque_nm(&v, &engine_k, p, omega),
             coolant_c: e.modelled.coolant_c,
             oil_c: e.modelled.oil_c,
             trans_oil_c: e.modelled.trans_oil_c,
@@ -220,6 +225,43 @@ pub fn simulate(base: &Vehicle, sc: &Scenario) -> SimResult {
         fuel_true_g,
         distance_m: x_m,
     }
+}
+
+/// What an inline flow meter logs (g/s) for the truth model's fuel rate `truth_gps`, an
+/// auxiliary load's fuel `extra_gps` and a noise sample `noise_gps` (zero mean, the meter's
+/// standard deviation).
+///
+/// A real meter measures a non-negative flow: during fuel cut-off (truth zero) it reads 0 and
+/// the auxiliary load is carried by the wheels, not by fuel; elsewhere it reads
+/// q = max(0, q_true + q_extra + ε). Where the flow is well above the noise the clamp never acts,
+/// so the noise keeps its standard deviation there (the diagnosis's noise floor); only at
+/// flows within a few σ of zero does it cut the lower tail.
+pub fn flow_meter_reading(truth_gps: f64, extra_gps: f64, noise_gps: f64) -> f64 {
+    if truth_gps <= 0.0 {
+        return 0.0;
+    }
+    (truth_gps + extra_gps + noise_gps).max(0.0)
+}
+
+/// Engine torque as the ECU reports it (N·m): the crankshaft's brake torque
+/// T_e = (P_ind − P_f)/ω, with P_ind the indicated and P_f the friction (plus pumping) power
+/// (W) at engine speed ω (rad/s), bounded by what the engine can physically do at that speed:
+/// −P_f/ω ≤ T_e ≤ P_max(ω)/ω, the motoring friction torque below (fuel cut-off: the engine is
+/// driven by the wheels and brakes with its friction only, the service brakes take the rest of
+/// the overrun) and the full-load torque above. Below 1 rad/s (engine stopped) it is 0.
+/// `k` are the engine's constants ([`EngineConstants::new`]).
+pub fn ecu_engine_torque_nm(
+    v: &Vehicle,
+    k: &EngineConstants,
+    p: &crate::estimator::PowerFlows,
+    omega: f64,
+) -> f64 {
+    if omega <= 1.0 {
+        return 0.0;
+    }
+    let t_max = max_power_w(&v.engine, k, omega) / omega;
+    let t_friction = p.friction_w.max(0.0) / omega;
+    ((p.indicated_w - p.friction_w) / omega).clamp(-t_friction, t_max.max(-t_friction))
 }
 
 /// Header of the canonical CSV, as `simulate` writes it.
