@@ -6,9 +6,10 @@ use anyhow::Context;
 
 use crate::cli::resolve;
 use crate::diagnose::dataset::{Dataset, Trip};
-use crate::diagnose::{diagnose, html, Options};
+use crate::diagnose::{diagnose, html, vehicle_out, Options, Report};
 use crate::estimator::{EstimatorConfig, Mode};
 use crate::model::Effect;
+use crate::model::Vehicle;
 use crate::replay::load_trace;
 use crate::signals::default_stale_after_s;
 
@@ -46,7 +47,8 @@ pub struct DiagnoseArgs {
 
 /// Runs `diagnose`.
 pub fn run(a: &DiagnoseArgs) -> anyhow::Result<()> {
-    let mut vehicle = resolve::vehicle(a.vehicle.as_deref())?;
+    let input = resolve::vehicle(a.vehicle.as_deref())?;
+    let mut vehicle = input.clone();
     if a.baseline {
         vehicle.effects.all_off();
     }
@@ -88,19 +90,73 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<()> {
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
     if let Some(p) = &a.write_vehicle {
-        let header = format!(
-            "# Written by `fueltwin diagnose` from {} on {}.\n# Effects found: {}.\n# The parameters below were fitted to those trips; the rest is as in the input vehicle file.\n",
-            a.files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", "),
-            vehicle.name,
-            if report.added.is_empty() { "none".to_string() } else { report.added.iter().map(|x| x.effect.clone()).collect::<Vec<_>>().join(", ") }
+        let date = crate::calibrate::report::today_utc();
+        let (target, refitted) = vehicle_out::for_writing(&data, &input, &found, &report);
+        let header = write_vehicle_header(a, &input, &report, refitted);
+        let original = resolve::vehicle_text(a.vehicle.as_deref());
+        let out = vehicle_out::write(
+            original.as_deref(),
+            &input,
+            &target,
+            &report,
+            &header,
+            &date,
         );
-        std::fs::write(p, header + &found.to_toml())
-            .with_context(|| format!("cannot write {}", p.display()))?;
+        std::fs::write(p, &out.text).with_context(|| format!("cannot write {}", p.display()))?;
         println!(
-            "  wrote {} (replay with --vehicle {} to include what was found)",
+            "  wrote {}{} (replay with --vehicle {} to include what was found)",
             p.display(),
+            if out.edited {
+                ": the input vehicle file with what was found; comments kept"
+            } else {
+                ": serialised whole, the input file's comments could not be kept"
+            },
             p.display()
         );
     }
     Ok(())
+}
+
+/// The header block of the written vehicle file: from what, starting where, what was found.
+fn write_vehicle_header(
+    a: &DiagnoseArgs,
+    input: &Vehicle,
+    r: &Report,
+    refitted: bool,
+) -> Vec<String> {
+    let files: Vec<String> = a.files.iter().map(|f| f.display().to_string()).collect();
+    let start = if a.baseline {
+        "all effects off (--baseline)".to_string()
+    } else if let Some(e) = &a.effects {
+        format!("the effects {e} (--effects)")
+    } else {
+        "the vehicle file's effects".to_string()
+    };
+    vec![
+        format!(
+            "Written by `fueltwin diagnose` from {} ({}) on {}.",
+            a.vehicle.as_deref().unwrap_or(resolve::DEFAULT_VEHICLE),
+            input.name,
+            files.join(", ")
+        ),
+        format!(
+            "The diagnosis started from {start}; that is an analysis choice, so the switches below are the input file's, with what was found switched on."
+        ),
+        format!(
+            "Rate RMSE {:.4} g/s before, {:.4} g/s after. Effects found: {}.",
+            r.baseline_rmse_gps,
+            r.final_rmse_gps,
+            if r.added.is_empty() {
+                "none".to_string()
+            } else {
+                r.added.iter().map(|x| x.effect.clone()).collect::<Vec<_>>().join(", ")
+            }
+        ),
+        if refitted {
+            "The fitted values below were refitted with the input file's effects on, as they are written (the report's values are from the diagnosis's own start).".to_string()
+        } else {
+            "The fitted values below are the report's.".to_string()
+        },
+        "Lines changed carry a `diagnosed` note; everything else is the input file as written.".to_string(),
+    ]
 }

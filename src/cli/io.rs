@@ -116,7 +116,9 @@ mod tests {
         let e = open_input(Path::new("/nonexistent/x.csv")).err().unwrap();
         assert_eq!(exit::code_of(&e), 4);
         assert!(e.to_string().contains("/nonexistent/x.csv"));
-        let e = create_output(Path::new("/nonexistent/dir/x.csv")).err().unwrap();
+        let e = create_output(Path::new("/nonexistent/dir/x.csv"))
+            .err()
+            .unwrap();
         assert_eq!(exit::code_of(&e), 4);
     }
 

@@ -72,3 +72,25 @@ pub fn column_map(spec: Option<&str>) -> anyhow::Result<ColumnMap> {
         BUILTIN_MAPS.map(|(n, _)| n).join(", ")
     )
 }
+
+/// The text of the vehicle file [`vehicle`] reads for `spec` (the built-in text for a built-in
+/// name), for tools that write the user's own file back with a few values changed; `None`
+/// where it cannot be read.
+pub fn vehicle_text(spec: Option<&str>) -> Option<String> {
+    let spec = spec.unwrap_or(DEFAULT_VEHICLE);
+    let read = |p: &Path| {
+        crate::limits::read_to_string_capped(p, crate::limits::MAX_TOML_BYTES, "vehicle file").ok()
+    };
+    let path = Path::new(spec);
+    if path.extension().is_some() || path.components().count() > 1 {
+        return read(path);
+    }
+    let local = PathBuf::from(format!("config/vehicles/{spec}.toml"));
+    if local.exists() {
+        return read(&local);
+    }
+    BUILTIN_VEHICLES
+        .iter()
+        .find(|(n, _)| *n == spec)
+        .map(|(_, text)| text.to_string())
+}

@@ -135,6 +135,21 @@ impl Candidate {
         }
     }
 
+    /// Every vehicle-file parameter a diagnosis may fit for `effect`, whatever the data (the
+    /// candidate of [`Candidate::for_effect`] fits at most one of them), with its unit: what
+    /// `--write-vehicle` compares between the input and the found vehicle.
+    pub fn parameter_paths(effect: Effect) -> &'static [(&'static str, &'static str)] {
+        match effect {
+            Effect::Grade => &[("effects.grade.scale", "")],
+            Effect::AirDensity => &[("effects.air_density.elevation_m", "m")],
+            Effect::AirConditioning => &[("effects.air_conditioning.compressor_kw", "kW")],
+            Effect::EngineThermal => &[("effects.engine_thermal.start_c", "°C")],
+            Effect::TransmissionThermal => &[("effects.transmission_thermal.start_c", "°C")],
+            Effect::Wind => &[("effects.wind.headwind_kph", "km/h")],
+            Effect::VehicleMass => &[("effects.vehicle_mass.payload_kg", "kg")],
+        }
+    }
+
     /// `vehicle` with this effect switched on at parameter value `x` (ignored for switches).
     pub fn apply(&self, vehicle: &Vehicle, x: f64) -> Vehicle {
         let mut v = vehicle.clone();

@@ -18,6 +18,7 @@ pub mod fit;
 pub mod html;
 pub mod stats;
 pub mod stretches;
+pub mod vehicle_out;
 
 use std::collections::BTreeMap;
 
@@ -127,17 +128,84 @@ pub struct Report {
     pub plots: Plots,
 }
 
-/// Series kept for the HTML report, at 1 Hz.
+/// Series kept for the HTML report, per trip at the model's 10 Hz step (the page decimates
+/// them per pixel column, so a spike survives however long the trip).
 #[derive(Debug, Clone, Default)]
 pub struct Plots {
-    pub trip: String,
+    /// Every trip, in the order given.
+    pub trips: Vec<TripPlot>,
+    /// The first round's candidates, in the order of [`TripPlot::signatures`].
+    pub candidates: Vec<String>,
+}
+
+/// One trip's series (only the steps with a measurement) and figures for the trip table.
+#[derive(Debug, Clone, Default)]
+pub struct TripPlot {
+    pub name: String,
     pub time_s: Vec<f64>,
+    /// Measured fuel rate (g/s).
     pub measured: Vec<f64>,
+    /// Predicted with the starting vehicle, and with what was found (g/s).
     pub before: Vec<f64>,
     pub after: Vec<f64>,
-    /// First round: residual and each candidate's fitted contribution.
+    /// First round: residual and each candidate's fitted contribution (g/s).
     pub residual0: Vec<f64>,
-    pub signatures: Vec<(String, Vec<f64>)>,
+    pub signatures: Vec<Vec<f64>>,
+    /// Rate RMSE before and after (g/s).
+    pub rmse_before_gps: f64,
+    pub rmse_after_gps: f64,
+    /// Trip fuel measured, predicted before and after (g).
+    pub fuel_measured_g: f64,
+    pub fuel_before_g: f64,
+    pub fuel_after_g: f64,
+    /// Largest |30-s mean residual| before (g/s): how large the trip's worst gap is.
+    pub largest_gap_gps: f64,
+}
+
+impl TripPlot {
+    /// Trip fuel error, predicted against measured (%), before and after.
+    pub fn fuel_error_pct(&self) -> (f64, f64) {
+        let e = |q: f64| {
+            if self.fuel_measured_g > 0.0 {
+                100.0 * (q - self.fuel_measured_g) / self.fuel_measured_g
+            } else {
+                0.0
+            }
+        };
+        (e(self.fuel_before_g), e(self.fuel_after_g))
+    }
+}
+
+/// Cuts the flattened series into one [`TripPlot`] per trip (the `after` series and its
+/// figures are filled in at the end of the workflow).
+fn trip_plots(data: &Dataset, measured: &[f64], before: &[f64], r0: &[f64]) -> Vec<TripPlot> {
+    let bounds = data.bounds();
+    let ma = moving_average(r0, &bounds, stretches::WINDOW_STEPS);
+    data.trips
+        .iter()
+        .enumerate()
+        .map(|(t, trip)| {
+            let (a, b) = (bounds[t], bounds[t + 1]);
+            TripPlot {
+                name: trip.name.clone(),
+                time_s: trip
+                    .time_s
+                    .iter()
+                    .zip(&trip.measured_gps)
+                    .filter(|(_, m)| m.is_finite())
+                    .map(|(t, _)| *t)
+                    .collect(),
+                measured: measured[a..b].to_vec(),
+                before: before[a..b].to_vec(),
+                residual0: r0[a..b].to_vec(),
+                rmse_before_gps: rms(&r0[a..b]),
+                fuel_measured_g: measured[a..b].iter().sum::<f64>() * crate::replay::STEP_S,
+                fuel_before_g: before[a..b].iter().sum::<f64>() * crate::replay::STEP_S,
+                largest_gap_gps: ma[a..b].iter().fold(0.0, |m: f64, x| m.max(x.abs())),
+                ..Default::default()
+            }
+        })
+        .collect()
 }
 
 /// Per-trip and total fuel error of a prediction (%).
@@ -177,16 +245,6 @@ fn parameters_of(v: &Vehicle, c: &Candidate) -> BTreeMap<String, f64> {
     m
 }
 
-/// Samples the first trip at 1 Hz for plots.
-fn one_hz(data: &Dataset, flat: &[f64]) -> Vec<f64> {
-    let b = data.bounds();
-    flat[b[0]..b[1].min(flat.len())]
-        .iter()
-        .step_by(10)
-        .copied()
-        .collect()
-}
-
 /// Runs the workflow from `vehicle` (its effects as switched on) over `data`.
 /// Returns the report and the vehicle with what was found switched on and fitted.
 pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, Vehicle) {
@@ -218,20 +276,8 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
     };
     let stretches_before = stretches::find(data, &r, threshold(floor0), 8);
     let mut plots = Plots {
-        trip: data
-            .trips
-            .first()
-            .map(|t| t.name.clone())
-            .unwrap_or_default(),
-        time_s: data
-            .trips
-            .first()
-            .map(|t| t.time_s.iter().step_by(10).copied().collect())
-            .unwrap_or_default(),
-        measured: one_hz(data, &measured),
-        before: one_hz(data, &data.flatten(&p0)),
-        residual0: one_hz(data, &r),
-        ..Default::default()
+        trips: trip_plots(data, &measured, &data.flatten(&p0), &r),
+        candidates: vec![],
     };
     let mut added: Vec<Added> = Vec::new();
     let mut added_cands: Vec<Candidate> = Vec::new();
@@ -254,15 +300,16 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
             .map(|c| fit_candidate(data, &v, &r, c))
             .collect();
         if rounds.is_empty() {
-            plots.signatures = fits
+            plots.candidates = fits
                 .iter()
-                .map(|f| {
-                    (
-                        f.candidate.effect.name().to_string(),
-                        one_hz(data, &f.contribution),
-                    )
-                })
+                .map(|f| f.candidate.effect.name().to_string())
                 .collect();
+            for (t, tp) in plots.trips.iter_mut().enumerate() {
+                tp.signatures = fits
+                    .iter()
+                    .map(|f| f.contribution[bounds[t]..bounds[t + 1]].to_vec())
+                    .collect();
+            }
         }
         let verdict = |f: &CandidateFit| -> String {
             if f.at_bound {
@@ -413,7 +460,12 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
         .zip(&r)
         .map(|(m, r)| m - r)
         .collect::<Vec<_>>();
-    plots.after = one_hz(data, &pred_final);
+    for (t, tp) in plots.trips.iter_mut().enumerate() {
+        let (a, b) = (bounds[t], bounds[t + 1]);
+        tp.after = pred_final[a..b].to_vec();
+        tp.rmse_after_gps = rms(&r[a..b]);
+        tp.fuel_after_g = tp.after.iter().sum::<f64>() * crate::replay::STEP_S;
+    }
     let report = Report {
         baseline_rmse_gps: baseline_rmse,
         final_rmse_gps: final_rmse,

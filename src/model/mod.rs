@@ -13,6 +13,7 @@ pub mod powertrain;
 pub mod road_load;
 pub mod thermal;
 pub mod torque_converter;
+pub mod vehicle_edit;
 
 pub use effects::{Effect, Effects, EFFECT_COUNT};
 pub use params::Vehicle;

@@ -178,7 +178,8 @@ pub fn simulate(base: &Vehicle, sc: &Scenario) -> SimResult {
         } else {
             0.0
         };
-        let measured = flow_meter_reading(e.fuel_predicted_gps, dist_kw * 1000.0 * fuel_per_w, noise);
+        let measured =
+            flow_meter_reading(e.fuel_predicted_gps, dist_kw * 1000.0 * fuel_per_w, noise);
         fuel_true_g += e.fuel_predicted_gps * dt;
 
         let p = &e.power;
