@@ -6,7 +6,7 @@ use anyhow::Context;
 
 use crate::cli::resolve;
 use crate::diagnose::dataset::{Dataset, Trip};
-use crate::diagnose::{diagnose, html, vehicle_out, Options, Report};
+use crate::diagnose::{diagnose_with_progress, html, vehicle_out, Options, Report};
 use crate::estimator::{EstimatorConfig, Mode};
 use crate::model::Effect;
 use crate::model::Vehicle;
@@ -79,7 +79,14 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<()> {
             start: None,
         },
     };
-    let (report, found) = diagnose(&data, &vehicle, &Options::default());
+    // Shown on a terminal only; the workflow knows its number of steps once it starts.
+    let mut shown: Option<crate::cli::say::Progress> = None;
+    let (report, found) = diagnose_with_progress(&data, &vehicle, &Options::default(), &mut |s| {
+        shown
+            .get_or_insert_with(|| crate::cli::say::Progress::new("diagnose", s.total as u64))
+            .advance(1, s.what)
+    });
+    drop(shown);
     print!("{}", report.summary());
     if let Some(p) = &a.json {
         std::fs::write(p, serde_json::to_string_pretty(&report)? + "\n")

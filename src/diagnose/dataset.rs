@@ -91,7 +91,12 @@ impl Dataset {
         std::thread::scope(|s| {
             let h = s.spawn(|| self.trips[mid..].iter().map(run).collect::<Vec<_>>());
             let mut first: Vec<Vec<f64>> = self.trips[..mid].iter().map(run).collect();
-            first.extend(h.join().unwrap_or_default());
+            // A panic in the model on the other thread is a bug: pass it on with its message
+            // rather than silently dropping that half of the trips.
+            match h.join() {
+                Ok(rest) => first.extend(rest),
+                Err(panic) => std::panic::resume_unwind(panic),
+            }
             first
         })
     }

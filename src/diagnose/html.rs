@@ -256,8 +256,11 @@ fn ladder(r: &Report) -> String {
         .fold(0.0, f64::max);
     let bar_max = (WIDTH - ml - value_w - 16.0).max(120.0);
     let width = ml + bar_max + value_w + 16.0;
-    let max = r.ladder.iter().map(|l| l.rmse_gps).fold(1e-9, f64::max);
-    let (xt, step) = ticks(0.0, max, 5);
+    let top_rmse = r.ladder.iter().map(|l| l.rmse_gps).fold(1e-9, f64::max);
+    let (_, step) = ticks(0.0, top_rmse, 5);
+    // The axis ends on the first tick at or past the longest bar.
+    let max = (top_rmse / step).ceil() * step;
+    let (xt, step) = ticks(0.0, max * (1.0 + 1e-9), 5);
     let top = 8.0;
     let axis_y = top + (bar + gap) * r.ladder.len() as f64;
     let h = axis_y + 8.0 + font + 8.0 + font + 10.0;
@@ -358,16 +361,20 @@ fn trip_section(i: usize, t: &TripPlot, candidates: &[String]) -> String {
         t.rmse_after_gps
     );
     s.push_str("<h4>Measured and predicted fuel rate, before and after</h4>");
-    s.push_str(&line_chart(
-        &t.time_s,
-        &[
-            ("measured", &t.measured, "#777777"),
+    // Measured underneath in grey; where nothing was added, before and after are one line.
+    let fuel: Vec<(&str, &[f64], &str)> = if t.before == t.after {
+        vec![
+            ("measured", &t.measured, "#9a9a9a"),
+            ("predicted (nothing was added)", &t.after, COLORS[0]),
+        ]
+    } else {
+        vec![
+            ("measured", &t.measured, "#9a9a9a"),
             ("predicted before", &t.before, COLORS[1]),
             ("predicted after", &t.after, COLORS[0]),
-        ],
-        "time (s)",
-        "fuel rate (g/s)",
-    ));
+        ]
+    };
+    s.push_str(&line_chart(&t.time_s, &fuel, "time (s)", "fuel rate (g/s)"));
     let mut series: Vec<(&str, &[f64], &str)> = vec![("residual before", &t.residual0, "#999999")];
     for (k, (name, sig)) in candidates.iter().zip(&t.signatures).enumerate() {
         // A candidate that does nothing on this trip (grade on the flat) only clutters.
@@ -443,7 +450,7 @@ pub fn page(r: &Report) -> String {
         ));
     }
     body.push_str("</ul>");
-    format!("<!doctype html><html><head><meta charset=\"utf-8\"><title>fueltwin diagnosis</title><style>body{{font-family:sans-serif;max-width:960px;margin:1em auto;padding:0 1em}} pre{{white-space:pre-wrap;overflow-wrap:anywhere}} table{{border-collapse:collapse;font-size:13px}} td,th{{border:1px solid #bbb;padding:3px 6px;text-align:right}} td:first-child,th:first-child{{text-align:left;overflow-wrap:anywhere}} h3{{overflow-wrap:anywhere}} svg{{display:block;max-width:100%;height:auto}}</style></head><body>{body}</body></html>\n")
+    format!("<!doctype html><html><head><meta charset=\"utf-8\"><title>fueltwin diagnosis</title><style>body{{font-family:sans-serif;max-width:960px;margin:1em auto;padding:0 1em}} pre{{white-space:pre-wrap;overflow-wrap:anywhere}} table{{border-collapse:collapse;font-size:13px;width:100%}} td,th{{border:1px solid #bbb;padding:3px 6px;text-align:right}} td:first-child,th:first-child{{text-align:left;overflow-wrap:anywhere;min-width:14em}} h3{{overflow-wrap:anywhere}} svg{{display:block;max-width:100%;height:auto}}</style></head><body>{body}</body></html>\n")
 }
 
 #[cfg(test)]

@@ -248,6 +248,45 @@ fn parameters_of(v: &Vehicle, c: &Candidate) -> BTreeMap<String, f64> {
 /// Runs the workflow from `vehicle` (its effects as switched on) over `data`.
 /// Returns the report and the vehicle with what was found switched on and fitted.
 pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, Vehicle) {
+    diagnose_with_progress(data, vehicle, opts, &mut |_: &Step| {})
+}
+
+/// One step of the workflow done, for a progress display: a diagnosis over hours of data runs
+/// the full model hundreds of times and would otherwise say nothing for minutes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step<'a> {
+    /// Steps done so far, this one included.
+    pub done: usize,
+    /// Steps the workflow will take at most (it may stop earlier).
+    pub total: usize,
+    /// What was done, in words (`round 1: fitted air_conditioning`).
+    pub what: &'a str,
+}
+
+/// [`diagnose`], calling `progress` after each step (the first run, each candidate fit, each
+/// joint refit, the last run).
+pub fn diagnose_with_progress(
+    data: &Dataset,
+    vehicle: &Vehicle,
+    opts: &Options,
+    progress: &mut dyn FnMut(&Step),
+) -> (Report, Vehicle) {
+    // At most: the first run, then per round one fit per candidate still off and a refit.
+    let off = Effect::ALL
+        .iter()
+        .filter(|&&e| !vehicle.effects.enabled(e))
+        .count();
+    let rounds = off.min(opts.max_added);
+    let total = 2 + (0..rounds).map(|k| off - k + 1).sum::<usize>();
+    let mut done = 0;
+    let mut tick = |what: &str| {
+        done += 1;
+        progress(&Step {
+            done,
+            total: total.max(done),
+            what,
+        });
+    };
     let bounds = data.bounds();
     let measured: Vec<f64> = data
         .trips
@@ -257,6 +296,7 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
     let mut v = vehicle.clone();
     let p0 = data.predict(&v);
     let mut r = data.residuals(&p0);
+    tick("ran the model as started");
     let baseline_rmse = rms(&r);
     let (e0, t0) = fuel_errors(data, &p0);
     let mut ladder = vec![Rung {
@@ -295,9 +335,14 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
         if cands.is_empty() {
             break;
         }
+        let round = rounds_done(&added, &ambiguous) + 1;
         let fits: Vec<CandidateFit> = cands
             .iter()
-            .map(|c| fit_candidate(data, &v, &r, c))
+            .map(|c| {
+                let f = fit_candidate(data, &v, &r, c);
+                tick(&format!("round {round}: fitted {}", c.effect.name()));
+                f
+            })
             .collect();
         if rounds.is_empty() {
             plots.candidates = fits
@@ -409,6 +454,10 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
         v = f.candidate.apply(&v, f.value);
         added_cands.push(f.candidate.clone());
         let (v2, r2) = refit(data, &v, &added_cands);
+        tick(&format!(
+            "round {round}: refitted {} effect(s) jointly",
+            added_cands.len()
+        ));
         v = v2;
         r = r2;
         let p = data.predict(&v);
@@ -439,6 +488,7 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
         });
     }
     let final_rmse = rms(&r);
+    tick("done");
     let floor = noise_floor(&r, &bounds);
     // What remains is noise when it is no larger than its high-frequency floor and its 30-s mean
     // carries no more variance than white noise of that floor would.
@@ -490,6 +540,11 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
         plots,
     };
     (report, v)
+}
+
+/// Rounds run so far: one per effect added and one per ambiguous group set aside.
+fn rounds_done(added: &[Added], ambiguous: &[Vec<String>]) -> usize {
+    added.len() + ambiguous.len()
 }
 
 /// Where two look-alike effects would separate, in words.

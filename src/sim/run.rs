@@ -228,20 +228,23 @@ pub fn simulate(base: &Vehicle, sc: &Scenario) -> SimResult {
     }
 }
 
-/// What an inline flow meter logs (g/s) for the truth model's fuel rate `truth_gps`, an
-/// auxiliary load's fuel `extra_gps` and a noise sample `noise_gps` (zero mean, the meter's
-/// standard deviation).
+/// What an inline flow meter logs (g/s) for the truth model's fuel rate `truth_gps`, the fuel
+/// of the auxiliary disturbance `extra_gps` and a noise sample `noise_gps` (zero mean, the
+/// meter's standard deviation).
 ///
-/// A real meter measures a non-negative flow: during fuel cut-off (truth zero) it reads 0 and
-/// the auxiliary load is carried by the wheels, not by fuel; elsewhere it reads
-/// q = max(0, q_true + q_extra + ε). Where the flow is well above the noise the clamp never acts,
-/// so the noise keeps its standard deviation there (the diagnosis's noise floor); only at
-/// flows within a few σ of zero does it cut the lower tail.
+/// A real meter measures a non-negative flow: with no flow through it (fuel cut-off and no
+/// auxiliary draw) it reads 0; elsewhere it reads q = max(0, q_true + q_extra + ε). The
+/// disturbance draws its fuel whatever the engine does (a fuel-fired heater on the same line,
+/// say), so it also shows during cut-off: that keeps it unlike any effect of the library, which
+/// all act through the engine. Where the flow is well above the noise the clamp never acts, so
+/// the noise keeps its standard deviation there (the diagnosis's noise floor); only at flows
+/// within a few σ of zero does it cut the lower tail.
 pub fn flow_meter_reading(truth_gps: f64, extra_gps: f64, noise_gps: f64) -> f64 {
-    if truth_gps <= 0.0 {
+    let flow = truth_gps + extra_gps;
+    if flow <= 0.0 {
         return 0.0;
     }
-    (truth_gps + extra_gps + noise_gps).max(0.0)
+    (flow + noise_gps).max(0.0)
 }
 
 /// Engine torque as the ECU reports it (N·m): the crankshaft's brake torque
