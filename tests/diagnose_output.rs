@@ -7,11 +7,14 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use fueltwin::diagnose::dataset::{Dataset, Trip};
+use fueltwin::diagnose::{diagnose, diagnose_with_progress, html, Options, Report, TripPlot};
+use fueltwin::estimator::{EstimatorConfig, Mode};
 use fueltwin::model::engine::{friction_power_w, max_power_w, viscosity_factor, EngineConstants};
 use fueltwin::model::Vehicle;
 use fueltwin::replay::load_trace;
-use fueltwin::signals::ColumnMap;
-use fueltwin::sim::{simulate, write_csv, Cycle, Scenario};
+use fueltwin::signals::{default_stale_after_s, ColumnMap};
+use fueltwin::sim::{simulate, to_trace, write_csv, Cycle, Scenario};
 
 const FUSION: &str = "config/vehicles/ford-fusion-2011.toml";
 
@@ -183,4 +186,139 @@ fn simulated_log_is_what_a_logger_could_record() {
         .skip(1)
         .any(|l| l.ends_with(",-0.000000")
             || l.rsplit(',').next().is_some_and(|f| f.starts_with('-'))));
+}
+
+/// The simulated trips as a dataset, trip `i` named `trip{i}`.
+fn dataset(v: &Vehicle, scs: &[Scenario]) -> Dataset {
+    Dataset {
+        trips: scs
+            .iter()
+            .enumerate()
+            .map(|(i, sc)| {
+                Trip::from_trace(
+                    &to_trace(&simulate(v, sc).records, &format!("trip{i}"), &[]),
+                    default_stale_after_s(),
+                )
+            })
+            .collect(),
+        config: EstimatorConfig {
+            mode: Mode::Observer,
+            default_ambient_c: 20.0,
+            start: None,
+        },
+    }
+}
+
+fn udds(seed: u64) -> Scenario {
+    let mut sc = Scenario::new(Cycle::named("udds").unwrap());
+    sc.seed = seed;
+    sc
+}
+
+/// Widths of the ladder's bars, in the page's order.
+fn bar_widths(page: &str) -> Vec<f64> {
+    page.split("<rect class=\"bar\"")
+        .skip(1)
+        .map(|s| {
+            let w = s.split("width=\"").nth(1).unwrap();
+            w[..w.find('"').unwrap()].parse().unwrap()
+        })
+        .collect()
+}
+
+/// Seven trips, the gap in the sixth (a payload the vehicle file does not have): the page
+/// plots it, and lists all seven in its table.
+#[test]
+fn report_plots_the_trip_with_the_largest_gap() {
+    let v = Vehicle::load(Path::new(FUSION)).unwrap();
+    let mut scs: Vec<Scenario> = (1..=7).map(udds).collect();
+    scs[5].payload_kg = 600.0;
+    scs[5].hills_m = 30.0;
+    let data = dataset(&v, &scs);
+    let (r, _) = diagnose(&data, &v, &Options::default());
+    assert_eq!(r.stretches_before[0].trip, "trip5", "{}", r.summary());
+    let shown = html::plotted(&r);
+    assert!(shown.len() <= html::MAX_PLOTTED);
+    assert_eq!(shown[0], 5, "{shown:?}");
+    let page = html::page(&r);
+    assert!(page.contains("<h3 id=\"trip5\">trip5</h3>"));
+    for i in 0..7 {
+        assert!(
+            page.contains(&format!("<td>trip{i}</td>")),
+            "trip{i} not in the table"
+        );
+    }
+    // Two plots per plotted trip.
+    assert_eq!(page.matches("<polyline").count() >= 2 * shown.len(), true);
+}
+
+/// An SC03 A/C trip diagnosed from all effects off: the ladder's bars are as long as the rate
+/// RMSE of each rung, so the step that cut most has the longest drop.
+#[test]
+fn ladder_bars_follow_rmse() {
+    let v = Vehicle::load(Path::new(FUSION)).unwrap();
+    let mut sc = Scenario::new(Cycle::named("sc03").unwrap());
+    sc.ambient_c = 35.0;
+    sc.ac = true;
+    let data = dataset(&v, &[sc]);
+    let mut start = v.clone();
+    start.effects.all_off();
+    let mut steps = Vec::new();
+    let (r, _) = diagnose_with_progress(&data, &start, &Options::default(), &mut |s| {
+        steps.push((s.done, s.total, s.what.to_string()))
+    });
+    assert!(r.ladder.len() >= 2, "{}", r.summary());
+    let w = bar_widths(&html::page(&r));
+    assert_eq!(w.len(), r.ladder.len());
+    for (wi, l) in w.iter().zip(&r.ladder) {
+        let want = w[0] * l.rmse_gps / r.ladder[0].rmse_gps;
+        assert!(
+            (wi - want).abs() < 1.0,
+            "bar {wi} px for {} g/s; want {want}",
+            l.rmse_gps
+        );
+    }
+    assert!(w[0] > 5.0 * w[w.len() - 1], "{w:?}");
+    // Progress: every step reported once, in order, within the announced total.
+    assert!(steps.len() > r.rounds.len(), "{steps:?}");
+    for (k, (done, total, what)) in steps.iter().enumerate() {
+        assert_eq!(*done, k + 1);
+        assert!(done <= total, "{steps:?}");
+        assert!(!what.is_empty());
+    }
+    assert!(steps
+        .iter()
+        .any(|s| s.2.contains("fitted air_conditioning")));
+}
+
+/// A ten-hour trip at 10 Hz: the page stays well under a megabyte (it was 4.7 MB when every
+/// 1-Hz sample was drawn); that decimation keeps spikes is a unit test of `html`.
+#[test]
+fn long_report_is_small() {
+    let v = Vehicle::load(Path::new(FUSION)).unwrap();
+    let data = dataset(&v, &[udds(3)]);
+    let (mut r, _): (Report, _) = diagnose(&data, &v, &Options::default());
+    let n = 360_000;
+    let wave = |k: usize, a: f64| (k as f64 * 0.013).sin() * a + 0.8;
+    let mut measured: Vec<f64> = (0..n).map(|k| wave(k, 0.7)).collect();
+    measured[234_567] = 9.5;
+    let before: Vec<f64> = (0..n).map(|k| wave(k, 0.6)).collect();
+    let residual0: Vec<f64> = measured.iter().zip(&before).map(|(m, b)| m - b).collect();
+    r.plots.trips = vec![TripPlot {
+        name: "ten-hours.csv".into(),
+        time_s: (0..n).map(|k| k as f64 * 0.1).collect(),
+        after: measured.clone(),
+        signatures: (0..7)
+            .map(|j| (0..n).map(|k| wave(k + j, 0.1)).collect())
+            .collect(),
+        measured,
+        before,
+        residual0,
+        ..Default::default()
+    }];
+    r.plots.candidates = (0..7).map(|j| format!("candidate{j}")).collect();
+    let page = html::page(&r);
+    println!("ten-hour report: {} bytes", page.len());
+    assert!(page.len() < 400_000, "{} bytes", page.len());
+    assert!(page.contains("<h3 id=\"trip0\">ten-hours.csv</h3>"));
 }
