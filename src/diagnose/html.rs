@@ -362,7 +362,9 @@ fn trip_section(i: usize, t: &TripPlot, candidates: &[String]) -> String {
     );
     s.push_str("<h4>Measured and predicted fuel rate, before and after</h4>");
     // Measured underneath in grey; where nothing was added, before and after are one line.
-    let fuel: Vec<(&str, &[f64], &str)> = if t.before == t.after {
+    let same = t.before.len() == t.after.len()
+        && t.before.iter().zip(&t.after).all(|(b, a)| (b - a).abs() < 1e-9);
+    let fuel: Vec<(&str, &[f64], &str)> = if same {
         vec![
             ("measured", &t.measured, "#9a9a9a"),
             ("predicted (nothing was added)", &t.after, COLORS[0]),
@@ -450,7 +452,7 @@ pub fn page(r: &Report) -> String {
         ));
     }
     body.push_str("</ul>");
-    format!("<!doctype html><html><head><meta charset=\"utf-8\"><title>fueltwin diagnosis</title><style>body{{font-family:sans-serif;max-width:960px;margin:1em auto;padding:0 1em}} pre{{white-space:pre-wrap;overflow-wrap:anywhere}} table{{border-collapse:collapse;font-size:13px;width:100%}} td,th{{border:1px solid #bbb;padding:3px 6px;text-align:right}} td:first-child,th:first-child{{text-align:left;overflow-wrap:anywhere;min-width:14em}} h3{{overflow-wrap:anywhere}} svg{{display:block;max-width:100%;height:auto}}</style></head><body>{body}</body></html>\n")
+    format!("<!doctype html><html><head><meta charset=\"utf-8\"><title>fueltwin diagnosis</title><style>body{{font-family:sans-serif;max-width:960px;margin:1em auto;padding:0 1em}} pre{{white-space:pre-wrap;overflow-wrap:anywhere}} table{{border-collapse:collapse;font-size:13px;width:100%}} td,th{{border:1px solid #bbb;padding:3px 6px;text-align:right}} td:first-child,th:first-child{{text-align:left;overflow-wrap:anywhere;min-width:14em}} td:last-child{{text-align:left}} h3{{overflow-wrap:anywhere}} svg{{display:block;max-width:100%;height:auto}}</style></head><body>{body}</body></html>\n")
 }
 
 #[cfg(test)]
