@@ -1,10 +1,12 @@
 //! Writes a calibrated vehicle file that keeps the original's comments: each fitted value is
-//! replaced in the original text, on the line where its key is, and the line's comment says
-//! when it was fitted and what it was; a header block says on what the fit was made and with
-//! what figures. Where the original text cannot be edited that way (a key in an inline table,
+//! replaced in the original text (by [`crate::model::vehicle_edit`], the editor `diagnose`
+//! shares), on the line where its key is, and the line's comment says when it was fitted and
+//! what it was; a header block says on what the fit was made and with
+//! what figures. Where the original text cannot be edited that way (an element of an array,
 //! say), the vehicle is written whole by [`Vehicle::to_toml`] under the same header, and the
 //! per-line comments are lost.
 
+use crate::model::vehicle_edit::{self, Edit, NewValue};
 use crate::model::Vehicle;
 
 /// First line of the header block `calibrate` writes; a later calibration replaces the block.
@@ -34,118 +36,28 @@ pub enum Written {
 
 /// `x` to `digits` significant digits, always with a decimal point (a TOML float).
 pub fn format_value(x: f64, digits: usize) -> String {
-    if x == 0.0 || !x.is_finite() {
-        return "0.0".into();
-    }
-    let mag = x.abs().log10().floor() as i32;
-    let decimals = (digits as i32 - 1 - mag).max(0) as usize;
-    let mut s = format!("{x:.decimals$}");
-    if s.contains('.') {
-        while s.ends_with('0') {
-            s.pop();
-        }
-        if s.ends_with('.') {
-            s.push('0');
-        }
-    } else {
-        s.push_str(".0");
-    }
-    s
+    vehicle_edit::format_number(x, digits)
 }
 
-/// Edits `original` line by line. Fails (with the key) where a key is not found as a plain
-/// `key = number` line in its table.
+/// Edits `original` in place (through the editor `diagnose --write-vehicle` uses too): each
+/// changed key gets its new value and a `calibrated DATE (was OLD)` note in front of its own
+/// comment; every other line is kept as written. Fails (with the key) where a key cannot be
+/// edited in place (an element of an array, say).
 pub fn edit_text(original: &str, changes: &[Change], date: &str) -> Result<String, String> {
-    let mut found = vec![false; changes.len()];
-    let mut table = String::new();
-    let mut out = Vec::new();
-    for line in strip_header(original).lines() {
-        let t = line.trim_start();
-        if t.starts_with('[') {
-            if let Some(end) = t.find(']') {
-                table = t[1..end].trim().trim_matches('[').trim().to_string();
-            }
-            out.push(line.to_string());
-            continue;
-        }
-        let Some(eq) = line.find('=').filter(|_| !t.starts_with('#')) else {
-            out.push(line.to_string());
-            continue;
-        };
-        let key = line[..eq].trim();
-        let path = if table.is_empty() {
-            key.to_string()
-        } else {
-            format!("{table}.{key}")
-        };
-        let Some(i) = changes.iter().position(|c| c.key == path) else {
-            out.push(line.to_string());
-            continue;
-        };
-        let rest = &line[eq + 1..];
-        let (value_part, comment) = match rest.find('#') {
-            Some(h) => (&rest[..h], Some(rest[h + 1..].trim())),
-            None => (rest, None),
-        };
-        if value_part.trim().parse::<f64>().is_err() {
-            return Err(format!("`{path}` is not a plain number in the file"));
-        }
-        let c = &changes[i];
-        let lead = &value_part[..value_part.len() - value_part.trim_start().len()];
-        let value = format_value(c.new, 6);
-        // Keep the comment column where it was when the new value fits.
-        let width = value_part.len().saturating_sub(lead.len());
-        let note = format!("calibrated {date} (was {})", format_value(c.old, 6));
-        let comment = match comment {
-            Some(cm) if !cm.is_empty() => format!("# {note}; {}", strip_note(cm)),
-            _ => format!("# {note}"),
-        };
-        let padded = if value.len() < width {
-            format!("{value:<width$}")
-        } else {
-            format!("{value} ")
-        };
-        out.push(format!("{}={lead}{padded}{comment}", &line[..eq]));
-        found[i] = true;
-    }
-    if let Some(i) = found.iter().position(|f| !f) {
-        return Err(format!(
-            "`{}` is not on a line of its own in the file",
-            changes[i].key
-        ));
-    }
-    let mut s = out.join("\n");
-    s.push('\n');
-    Ok(s)
-}
-
-/// A comment without an earlier calibration note.
-fn strip_note(comment: &str) -> &str {
-    if comment.starts_with("calibrated ") {
-        comment.split_once("; ").map_or("", |(_, rest)| rest)
-    } else {
-        comment
-    }
+    let edits: Vec<Edit> = changes
+        .iter()
+        .map(|c| Edit {
+            key: c.key.clone(),
+            value: NewValue::Number(c.new),
+            note: format!("calibrated {date} (was {})", format_value(c.old, 6)),
+        })
+        .collect();
+    vehicle_edit::apply(&strip_header(original), &edits)
 }
 
 /// The text without an earlier header block.
 fn strip_header(text: &str) -> String {
-    let mut out = Vec::new();
-    let mut inside = false;
-    for line in text.lines() {
-        if line.starts_with(HEADER_START) {
-            inside = true;
-            continue;
-        }
-        if inside {
-            if line.starts_with(HEADER_END) {
-                inside = false;
-            }
-            continue;
-        }
-        out.push(line);
-    }
-    out.join("\n")
+    vehicle_edit::strip_block(text, HEADER_START, HEADER_END)
 }
 
 /// The calibrated vehicle file: `original` edited where possible, checked by parsing it back
@@ -158,16 +70,11 @@ pub fn write_text(
     header: &[String],
     date: &str,
 ) -> (String, Written) {
-    let mut block = vec![format!("{HEADER_START}, {date} ---")];
-    block.extend(header.iter().map(|h| {
-        if h.is_empty() {
-            "#".to_string()
-        } else {
-            format!("# {h}")
-        }
-    }));
-    block.push(format!("{HEADER_END} ---"));
-    let block = block.join("\n") + "\n";
+    let block = vehicle_edit::comment_block(
+        &format!("{HEADER_START}, {date} ---"),
+        header,
+        &format!("{HEADER_END} ---"),
+    );
     if let Some(text) = original {
         if let Ok(edited) = edit_text(text, changes, date) {
             let whole = format!("{block}{edited}");

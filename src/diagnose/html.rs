@@ -40,11 +40,12 @@ fn ticks(lo: f64, hi: f64, n: usize) -> (Vec<f64>, f64) {
     let span = (hi - lo).max(1e-12);
     let raw = span / n.max(1) as f64;
     let mag = 10f64.powf(raw.log10().floor());
+    // The round step nearest the raw one on a log scale.
     let step = [1.0, 2.0, 5.0, 10.0]
         .iter()
         .map(|m| m * mag)
-        .find(|s| *s >= raw)
-        .unwrap_or(10.0 * mag);
+        .min_by(|a, b| (a / raw).ln().abs().total_cmp(&(b / raw).ln().abs()))
+        .unwrap_or(mag);
     let first = (lo / step).ceil() as i64;
     let last = (hi / step).floor() as i64;
     let v = (first..=last).map(|k| k as f64 * step).collect();
@@ -363,7 +364,10 @@ fn trip_section(i: usize, t: &TripPlot, candidates: &[String]) -> String {
     s.push_str("<h4>Measured and predicted fuel rate, before and after</h4>");
     // Measured underneath in grey; where nothing was added, before and after are one line.
     let same = t.before.len() == t.after.len()
-        && t.before.iter().zip(&t.after).all(|(b, a)| (b - a).abs() < 1e-9);
+        && t.before
+            .iter()
+            .zip(&t.after)
+            .all(|(b, a)| (b - a).abs() < 1e-9);
     let fuel: Vec<(&str, &[f64], &str)> = if same {
         vec![
             ("measured", &t.measured, "#9a9a9a"),
