@@ -249,7 +249,7 @@ fn report_plots_the_trip_with_the_largest_gap() {
         );
     }
     // Two plots per plotted trip.
-    assert_eq!(page.matches("<polyline").count() >= 2 * shown.len(), true);
+    assert!(page.matches("<polyline").count() >= 2 * shown.len());
 }
 
 /// An SC03 A/C trip diagnosed from all effects off: the ladder's bars are as long as the rate
