@@ -329,3 +329,54 @@ pub fn to_trace(records: &[SimRecord], origin: &str, omit: &[Channel]) -> Trace 
     }
     t
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimator::PowerFlows;
+
+    fn fusion() -> Vehicle {
+        Vehicle::from_toml(
+            include_str!("../../config/vehicles/ford-fusion-2011.toml"),
+            "fusion",
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn flow_meter_never_reads_negative() {
+        // Cut-off: 0 whatever the noise; near zero flow: the lower tail is cut; above: as is.
+        assert_eq!(flow_meter_reading(0.0, 0.0, 0.05), 0.0);
+        assert_eq!(flow_meter_reading(0.0, 0.0, -0.05), 0.0);
+        assert_eq!(flow_meter_reading(0.01, 0.0, -0.05), 0.0);
+        assert_eq!(flow_meter_reading(1.0, 0.0, -0.05), 0.95);
+        // The disturbance's own draw shows during cut-off.
+        assert_eq!(flow_meter_reading(0.0, 0.1, 0.01), 0.11);
+    }
+
+    #[test]
+    fn engine_torque_within_friction_and_full_load() {
+        let v = fusion();
+        let k = EngineConstants::new(&v.engine);
+        let w = 2000.0 * std::f64::consts::PI / 30.0;
+        // Deep overrun in cut-off: indicated 0, so the engine reports −T_friction.
+        let p = PowerFlows {
+            indicated_w: 0.0,
+            friction_w: 3000.0,
+            brake_w: -60_000.0,
+            ..Default::default()
+        };
+        assert!((ecu_engine_torque_nm(&v, &k, &p, w) + 3000.0 / w).abs() < 1e-9);
+        // Above full load it is capped at the full-load torque.
+        let p = PowerFlows {
+            indicated_w: 500_000.0,
+            friction_w: 3000.0,
+            ..Default::default()
+        };
+        let t = ecu_engine_torque_nm(&v, &k, &p, w);
+        assert!((t - max_power_w(&v.engine, &k, w) / w).abs() < 1e-9);
+        assert!(t <= v.engine.max_torque_nm);
+        // Engine stopped.
+        assert_eq!(ecu_engine_torque_nm(&v, &k, &p, 0.5), 0.0);
+    }
+}
