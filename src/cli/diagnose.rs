@@ -6,10 +6,9 @@ use anyhow::Context;
 
 use crate::cli::resolve;
 use crate::diagnose::dataset::{Dataset, Trip};
-use crate::diagnose::{diagnose_with_progress, html, vehicle_out, Options, Report};
+use crate::diagnose::{diagnose_with_progress, html, vehicle_out, Options};
 use crate::estimator::{EstimatorConfig, Mode};
 use crate::model::Effect;
-use crate::model::Vehicle;
 use crate::replay::load_trace;
 use crate::signals::default_stale_after_s;
 
@@ -99,7 +98,16 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<()> {
     if let Some(p) = &a.write_vehicle {
         let date = crate::calibrate::report::today_utc();
         let (target, refitted) = vehicle_out::for_writing(&data, &input, &found, &report);
-        let header = write_vehicle_header(a, &input, &report, refitted);
+        let start = if a.baseline {
+            "all effects off (--baseline)".to_string()
+        } else if let Some(e) = &a.effects {
+            format!("the effects {e} (--effects)")
+        } else {
+            "the vehicle file's effects".to_string()
+        };
+        let files: Vec<String> = a.files.iter().map(|f| f.display().to_string()).collect();
+        let spec = a.vehicle.as_deref().unwrap_or(resolve::DEFAULT_VEHICLE);
+        let header = vehicle_out::header_lines(spec, &input, &files, &start, &report, refitted);
         let original = resolve::vehicle_text(a.vehicle.as_deref());
         let out = vehicle_out::write(
             original.as_deref(),
@@ -122,48 +130,4 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
-}
-
-/// The header block of the written vehicle file: from what, starting where, what was found.
-fn write_vehicle_header(
-    a: &DiagnoseArgs,
-    input: &Vehicle,
-    r: &Report,
-    refitted: bool,
-) -> Vec<String> {
-    let files: Vec<String> = a.files.iter().map(|f| f.display().to_string()).collect();
-    let start = if a.baseline {
-        "all effects off (--baseline)".to_string()
-    } else if let Some(e) = &a.effects {
-        format!("the effects {e} (--effects)")
-    } else {
-        "the vehicle file's effects".to_string()
-    };
-    vec![
-        format!(
-            "Written by `fueltwin diagnose` from {} ({}) on {}.",
-            a.vehicle.as_deref().unwrap_or(resolve::DEFAULT_VEHICLE),
-            input.name,
-            files.join(", ")
-        ),
-        format!(
-            "The diagnosis started from {start}; that is an analysis choice, so the switches below are the input file's, with what was found switched on."
-        ),
-        format!(
-            "Rate RMSE {:.4} g/s before, {:.4} g/s after. Effects found: {}.",
-            r.baseline_rmse_gps,
-            r.final_rmse_gps,
-            if r.added.is_empty() {
-                "none".to_string()
-            } else {
-                r.added.iter().map(|x| x.effect.clone()).collect::<Vec<_>>().join(", ")
-            }
-        ),
-        if refitted {
-            "The fitted values below were refitted with the input file's effects on, as they are written (the report's values are from the diagnosis's own start).".to_string()
-        } else {
-            "The fitted values below are the report's.".to_string()
-        },
-        "Lines changed carry a `diagnosed` note; everything else is the input file as written.".to_string(),
-    ]
 }

@@ -179,3 +179,47 @@ pub fn write(
         vehicle: want,
     }
 }
+
+/// The header block's lines: written from which vehicle (`spec`, as the user gave it) and
+/// trips, where the diagnosis started (`start`, in words), the gap before and after, what was
+/// found, and whether the values were refitted for writing ([`for_writing`]).
+pub fn header_lines(
+    spec: &str,
+    input: &Vehicle,
+    files: &[String],
+    start: &str,
+    r: &Report,
+    refitted: bool,
+) -> Vec<String> {
+    vec![
+        format!(
+            "Written by `fueltwin diagnose` from {spec} ({}) on {}.",
+            input.name,
+            files.join(", ")
+        ),
+        format!(
+            "The diagnosis started from {start}; that is an analysis choice, so the switches below are the input file's, with what was found switched on."
+        ),
+        format!(
+            "Rate RMSE {:.4} g/s before, {:.4} g/s after. Effects found: {}.",
+            r.baseline_rmse_gps,
+            r.final_rmse_gps,
+            if r.added.is_empty() {
+                "none".to_string()
+            } else {
+                r.added
+                    .iter()
+                    .map(|x| x.effect.clone())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            }
+        ),
+        if refitted {
+            "The fitted values below were refitted with the input file's effects on, as they are written (the report's values are from the diagnosis's own start).".to_string()
+        } else {
+            "The fitted values below are the report's.".to_string()
+        },
+        "Lines changed carry a `diagnosed` note; everything else is the input file as written."
+            .to_string(),
+    ]
+}
