@@ -106,6 +106,22 @@ fn written_vehicle_is_the_input_with_what_was_found() {
         );
     }
     assert!(written.contains("diagnosed "), "{written}");
+    // Diagnosing again from the written file changes nothing but the header's first line.
+    let again = tmp("v2-again.toml");
+    ok(bin()
+        .arg("diagnose")
+        .arg(&trip)
+        .args([
+            "--vehicle",
+            v2.to_str().unwrap(),
+            "--baseline",
+            "--write-vehicle",
+        ])
+        .arg(&again));
+    let again = std::fs::read_to_string(&again).unwrap();
+    let body = |t: &str| t.lines().skip(2).map(String::from).collect::<Vec<_>>();
+    assert_eq!(body(&again), body(&written));
+    assert_eq!(again.matches("# --- fueltwin diagnose").count(), 1);
     // A built-in vehicle given by name is written from its built-in text.
     let v3 = tmp("v3.toml");
     let dir = tmp("elsewhere");

@@ -96,7 +96,9 @@ pub fn edits(input: &Vehicle, found: &Vehicle, report: &Report, date: &str) -> V
             let (Some(new), old) = (found.param(path), input.param(path)) else {
                 continue;
             };
-            if old == Some(new) {
+            // A refit that moves a value below its printed digits changes nothing in the file.
+            let printed = |x: f64| vehicle_edit::format_number(x, SIGNIFICANT_DIGITS);
+            if old.map(printed) == Some(printed(new)) {
                 continue;
             }
             let shown = vehicle_edit::format_number(new, 4);
@@ -150,8 +152,18 @@ pub fn write(
     header: &[String],
     date: &str,
 ) -> VehicleOut {
-    let want = with_found(input, target, report);
+    let mut want = with_found(input, target, report);
     let edits = edits(input, target, report, date);
+    // Values left as they were (unchanged to the printed digits) keep the input's exact value.
+    for e in added_effects(report) {
+        for (path, _) in Candidate::parameter_paths(e) {
+            if let Some(old) = input.param(path) {
+                if !edits.iter().any(|ed| ed.key == *path) {
+                    let _ = want.set_param(path, old);
+                }
+            }
+        }
+    }
     let block = vehicle_edit::comment_block(
         &format!("{HEADER_START}, {date} ---"),
         header,
