@@ -48,6 +48,10 @@ fn ticks(lo: f64, hi: f64, n: usize) -> (Vec<f64>, f64) {
         .unwrap_or(mag);
     let first = (lo / step).ceil() as i64;
     let last = (hi / step).floor() as i64;
+    // Far from zero relative to the span, f64 cannot resolve the steps: draw no ticks then.
+    if last.saturating_sub(first) > 100 {
+        return (vec![], step);
+    }
     let v = (first..=last).map(|k| k as f64 * step).collect();
     (v, step)
 }
