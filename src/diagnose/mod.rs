@@ -141,7 +141,9 @@ pub struct Plots {
 /// One trip's series (only the steps with a measurement) and figures for the trip table.
 #[derive(Debug, Clone, Default)]
 pub struct TripPlot {
+    /// The trip's file, as given.
     pub name: String,
+    /// Times of the measured steps (s).
     pub time_s: Vec<f64>,
     /// Measured fuel rate (g/s).
     pub measured: Vec<f64>,
@@ -264,7 +266,7 @@ pub struct Step<'a> {
 }
 
 /// [`diagnose`], calling `progress` after each step (the first run, each candidate fit, each
-/// joint refit, the last run).
+/// joint refit, and once at the end).
 pub fn diagnose_with_progress(
     data: &Dataset,
     vehicle: &Vehicle,
