@@ -3,9 +3,9 @@
 use std::path::PathBuf;
 
 use crate::cli::args::CanInputArgs;
-use crate::cli::{exit, io, load, say};
+use crate::cli::{exit, io, load, resolve, say};
 use crate::diagnose::dataset::{Dataset, Trip};
-use crate::diagnose::{diagnose, html, Options};
+use crate::diagnose::{diagnose_with_progress, html, vehicle_out, Options};
 use crate::estimator::{EstimatorConfig, Mode};
 use crate::model::Effect;
 use crate::signals::default_stale_after_s;
@@ -54,7 +54,8 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<()> {
         ("--write-vehicle", a.write_vehicle.as_deref()),
     ])?;
     load::one_stdin(&a.files)?;
-    let (mut vehicle, reader) = load::setup(a.vehicle.as_deref(), a.inputs.as_deref(), &a.can)?;
+    let (input, reader) = load::setup(a.vehicle.as_deref(), a.inputs.as_deref(), &a.can)?;
+    let mut vehicle = input.clone();
     if a.baseline {
         vehicle.effects.all_off();
     }
@@ -112,17 +113,16 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<()> {
     };
     let busy = say::level() >= say::Verbosity::Normal
         && std::io::IsTerminal::is_terminal(&std::io::stderr());
-    if busy {
-        eprint!(
-            "diagnose: running the workflow over {} trip{}…",
-            data.trips.len(),
-            if data.trips.len() == 1 { "" } else { "s" }
-        );
-    }
-    let (report, found) = diagnose(&data, &vehicle, &Options::default());
-    if busy {
-        eprint!("\r\x1b[2K");
-    }
+    // Shown on a terminal only; the workflow knows its number of steps once it starts.
+    let mut shown: Option<say::Progress> = None;
+    let (report, found) = diagnose_with_progress(&data, &vehicle, &Options::default(), &mut |s| {
+        if busy {
+            shown
+                .get_or_insert_with(|| say::Progress::new("diagnose", s.total as u64))
+                .advance(1, s.what)
+        }
+    });
+    drop(shown);
     let summary = report.summary();
     if to_stderr {
         if say::level() >= say::Verbosity::Normal {
@@ -138,17 +138,37 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<()> {
         io::write_text(p, &html::page(&report))?;
     }
     if let Some(p) = &a.write_vehicle {
-        let header = format!(
-            "# Written by `fueltwin diagnose` from {} on {}.\n# Effects found: {}.\n# The parameters below were fitted to those trips; the rest is as in the input vehicle file.\n",
-            a.files.iter().map(|f| io::name(f, true)).collect::<Vec<_>>().join(", "),
-            vehicle.name,
-            if report.added.is_empty() { "none".to_string() } else { report.added.iter().map(|x| x.effect.clone()).collect::<Vec<_>>().join(", ") }
+        let date = crate::calibrate::report::today_utc();
+        let (target, refitted) = vehicle_out::for_writing(&data, &input, &found, &report);
+        let start = if a.baseline {
+            "all effects off (--baseline)".to_string()
+        } else if let Some(e) = &a.effects {
+            format!("the effects {e} (--effects)")
+        } else {
+            "the vehicle file's effects".to_string()
+        };
+        let files: Vec<String> = a.files.iter().map(|f| io::name(f, true)).collect();
+        let spec = a.vehicle.as_deref().unwrap_or(resolve::DEFAULT_VEHICLE);
+        let header = vehicle_out::header_lines(spec, &input, &files, &start, &report, refitted);
+        let original = resolve::vehicle_text(a.vehicle.as_deref());
+        let out = vehicle_out::write(
+            original.as_deref(),
+            &input,
+            &target,
+            &report,
+            &header,
+            &date,
         );
-        io::write_text(p, &(header + &found.to_toml()))?;
+        io::write_text(p, &out.text)?;
         if !io::is_stdio(p) {
             let line = format!(
-                "  wrote {} (replay with --vehicle {} to include what was found)\n",
+                "  wrote {}{} (replay with --vehicle {} to include what was found)\n",
                 p.display(),
+                if out.edited {
+                    ": the input vehicle file with what was found; comments kept"
+                } else {
+                    ": serialised whole, the input file's comments could not be kept"
+                },
                 p.display()
             );
             if to_stderr {

@@ -18,6 +18,7 @@ pub mod fit;
 pub mod html;
 pub mod stats;
 pub mod stretches;
+pub mod vehicle_out;
 
 use std::collections::BTreeMap;
 
@@ -127,17 +128,86 @@ pub struct Report {
     pub plots: Plots,
 }
 
-/// Series kept for the HTML report, at 1 Hz.
+/// Series kept for the HTML report, per trip at the model's 10 Hz step (the page decimates
+/// them per pixel column, so a spike survives however long the trip).
 #[derive(Debug, Clone, Default)]
 pub struct Plots {
-    pub trip: String,
+    /// Every trip, in the order given.
+    pub trips: Vec<TripPlot>,
+    /// The first round's candidates, in the order of [`TripPlot::signatures`].
+    pub candidates: Vec<String>,
+}
+
+/// One trip's series (only the steps with a measurement) and figures for the trip table.
+#[derive(Debug, Clone, Default)]
+pub struct TripPlot {
+    /// The trip's file, as given.
+    pub name: String,
+    /// Times of the measured steps (s).
     pub time_s: Vec<f64>,
+    /// Measured fuel rate (g/s).
     pub measured: Vec<f64>,
+    /// Predicted with the starting vehicle, and with what was found (g/s).
     pub before: Vec<f64>,
     pub after: Vec<f64>,
-    /// First round: residual and each candidate's fitted contribution.
+    /// First round: residual and each candidate's fitted contribution (g/s).
     pub residual0: Vec<f64>,
-    pub signatures: Vec<(String, Vec<f64>)>,
+    pub signatures: Vec<Vec<f64>>,
+    /// Rate RMSE before and after (g/s).
+    pub rmse_before_gps: f64,
+    pub rmse_after_gps: f64,
+    /// Trip fuel measured, predicted before and after (g).
+    pub fuel_measured_g: f64,
+    pub fuel_before_g: f64,
+    pub fuel_after_g: f64,
+    /// Largest |30-s mean residual| before (g/s): how large the trip's worst gap is.
+    pub largest_gap_gps: f64,
+}
+
+impl TripPlot {
+    /// Trip fuel error, predicted against measured (%), before and after.
+    pub fn fuel_error_pct(&self) -> (f64, f64) {
+        let e = |q: f64| {
+            if self.fuel_measured_g > 0.0 {
+                100.0 * (q - self.fuel_measured_g) / self.fuel_measured_g
+            } else {
+                0.0
+            }
+        };
+        (e(self.fuel_before_g), e(self.fuel_after_g))
+    }
+}
+
+/// Cuts the flattened series into one [`TripPlot`] per trip (the `after` series and its
+/// figures are filled in at the end of the workflow).
+fn trip_plots(data: &Dataset, measured: &[f64], before: &[f64], r0: &[f64]) -> Vec<TripPlot> {
+    let bounds = data.bounds();
+    let ma = moving_average(r0, &bounds, stretches::WINDOW_STEPS);
+    data.trips
+        .iter()
+        .enumerate()
+        .map(|(t, trip)| {
+            let (a, b) = (bounds[t], bounds[t + 1]);
+            TripPlot {
+                name: trip.name.clone(),
+                time_s: trip
+                    .time_s
+                    .iter()
+                    .zip(&trip.measured_gps)
+                    .filter(|(_, m)| m.is_finite())
+                    .map(|(t, _)| *t)
+                    .collect(),
+                measured: measured[a..b].to_vec(),
+                before: before[a..b].to_vec(),
+                residual0: r0[a..b].to_vec(),
+                rmse_before_gps: rms(&r0[a..b]),
+                fuel_measured_g: measured[a..b].iter().sum::<f64>() * crate::replay::STEP_S,
+                fuel_before_g: before[a..b].iter().sum::<f64>() * crate::replay::STEP_S,
+                largest_gap_gps: ma[a..b].iter().fold(0.0, |m: f64, x| m.max(x.abs())),
+                ..Default::default()
+            }
+        })
+        .collect()
 }
 
 /// Per-trip and total fuel error of a prediction (%).
@@ -177,19 +247,48 @@ fn parameters_of(v: &Vehicle, c: &Candidate) -> BTreeMap<String, f64> {
     m
 }
 
-/// Samples the first trip at 1 Hz for plots.
-fn one_hz(data: &Dataset, flat: &[f64]) -> Vec<f64> {
-    let b = data.bounds();
-    flat[b[0]..b[1].min(flat.len())]
-        .iter()
-        .step_by(10)
-        .copied()
-        .collect()
-}
-
 /// Runs the workflow from `vehicle` (its effects as switched on) over `data`.
 /// Returns the report and the vehicle with what was found switched on and fitted.
 pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, Vehicle) {
+    diagnose_with_progress(data, vehicle, opts, &mut |_: &Step| {})
+}
+
+/// One step of the workflow done, for a progress display: a diagnosis over hours of data runs
+/// the full model hundreds of times and would otherwise say nothing for minutes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step<'a> {
+    /// Steps done so far, this one included.
+    pub done: usize,
+    /// Steps the workflow will take at most (it may stop earlier).
+    pub total: usize,
+    /// What was done, in words (`round 1: fitted air_conditioning`).
+    pub what: &'a str,
+}
+
+/// [`diagnose`], calling `progress` after each step (the first run, each candidate fit, each
+/// joint refit, and once at the end).
+pub fn diagnose_with_progress(
+    data: &Dataset,
+    vehicle: &Vehicle,
+    opts: &Options,
+    progress: &mut dyn FnMut(&Step),
+) -> (Report, Vehicle) {
+    // At most: the first run, then per round one fit per candidate still off and a refit.
+    let off = Effect::ALL
+        .iter()
+        .filter(|&&e| !vehicle.effects.enabled(e))
+        .count();
+    let rounds = off.min(opts.max_added);
+    let total = 2 + (0..rounds).map(|k| off - k + 1).sum::<usize>();
+    let mut done = 0;
+    let mut tick = |what: &str| {
+        done += 1;
+        progress(&Step {
+            done,
+            total: total.max(done),
+            what,
+        });
+    };
     let bounds = data.bounds();
     let measured: Vec<f64> = data
         .trips
@@ -199,6 +298,7 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
     let mut v = vehicle.clone();
     let p0 = data.predict(&v);
     let mut r = data.residuals(&p0);
+    tick("ran the model as started");
     let baseline_rmse = rms(&r);
     let (e0, t0) = fuel_errors(data, &p0);
     let mut ladder = vec![Rung {
@@ -218,20 +318,8 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
     };
     let stretches_before = stretches::find(data, &r, threshold(floor0), 8);
     let mut plots = Plots {
-        trip: data
-            .trips
-            .first()
-            .map(|t| t.name.clone())
-            .unwrap_or_default(),
-        time_s: data
-            .trips
-            .first()
-            .map(|t| t.time_s.iter().step_by(10).copied().collect())
-            .unwrap_or_default(),
-        measured: one_hz(data, &measured),
-        before: one_hz(data, &data.flatten(&p0)),
-        residual0: one_hz(data, &r),
-        ..Default::default()
+        trips: trip_plots(data, &measured, &data.flatten(&p0), &r),
+        candidates: vec![],
     };
     let mut added: Vec<Added> = Vec::new();
     let mut added_cands: Vec<Candidate> = Vec::new();
@@ -249,20 +337,26 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
         if cands.is_empty() {
             break;
         }
+        let round = rounds_done(&added, &ambiguous) + 1;
         let fits: Vec<CandidateFit> = cands
             .iter()
-            .map(|c| fit_candidate(data, &v, &r, c))
+            .map(|c| {
+                let f = fit_candidate(data, &v, &r, c);
+                tick(&format!("round {round}: fitted {}", c.effect.name()));
+                f
+            })
             .collect();
         if rounds.is_empty() {
-            plots.signatures = fits
+            plots.candidates = fits
                 .iter()
-                .map(|f| {
-                    (
-                        f.candidate.effect.name().to_string(),
-                        one_hz(data, &f.contribution),
-                    )
-                })
+                .map(|f| f.candidate.effect.name().to_string())
                 .collect();
+            for (t, tp) in plots.trips.iter_mut().enumerate() {
+                tp.signatures = fits
+                    .iter()
+                    .map(|f| f.contribution[bounds[t]..bounds[t + 1]].to_vec())
+                    .collect();
+            }
         }
         let verdict = |f: &CandidateFit| -> String {
             if f.at_bound {
@@ -362,6 +456,10 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
         v = f.candidate.apply(&v, f.value);
         added_cands.push(f.candidate.clone());
         let (v2, r2) = refit(data, &v, &added_cands);
+        tick(&format!(
+            "round {round}: refitted {} effect(s) jointly",
+            added_cands.len()
+        ));
         v = v2;
         r = r2;
         let p = data.predict(&v);
@@ -392,6 +490,7 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
         });
     }
     let final_rmse = rms(&r);
+    tick("done");
     let floor = noise_floor(&r, &bounds);
     // What remains is noise when it is no larger than its high-frequency floor and its 30-s mean
     // carries no more variance than white noise of that floor would.
@@ -413,7 +512,12 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
         .zip(&r)
         .map(|(m, r)| m - r)
         .collect::<Vec<_>>();
-    plots.after = one_hz(data, &pred_final);
+    for (t, tp) in plots.trips.iter_mut().enumerate() {
+        let (a, b) = (bounds[t], bounds[t + 1]);
+        tp.after = pred_final[a..b].to_vec();
+        tp.rmse_after_gps = rms(&r[a..b]);
+        tp.fuel_after_g = tp.after.iter().sum::<f64>() * crate::replay::STEP_S;
+    }
     let report = Report {
         baseline_rmse_gps: baseline_rmse,
         final_rmse_gps: final_rmse,
@@ -438,6 +542,11 @@ pub fn diagnose(data: &Dataset, vehicle: &Vehicle, opts: &Options) -> (Report, V
         plots,
     };
     (report, v)
+}
+
+/// Rounds run so far: one per effect added and one per ambiguous group set aside.
+fn rounds_done(added: &[Added], ambiguous: &[Vec<String>]) -> usize {
+    added.len() + ambiguous.len()
 }
 
 /// Where two look-alike effects would separate, in words.
