@@ -663,22 +663,7 @@ fn faults_are_counted_the_step_holds_and_nothing_leaks() {
     assert!(log.contains("bus-off reported"), "{log}");
 
     // 6. Only vcan1 carried fueltwin's frames.
-    let ours = fueltwin::daemon::publish_can::OutputLayout::new(
-        &fueltwin::signals::can_map::DbcResolver::new(None)
-            .load("dbc/fueltwin.dbc")
-            .unwrap(),
-    )
-    .unwrap()
-    .ids();
-    let count_ours = |c: vcan_common::Collected<_>| -> usize {
-        c.frames
-            .iter()
-            .filter(|f: &&socketcan::CanAnyFrame| {
-                fueltwin::daemon::bus::from_socketcan(f)
-                    .is_some_and(|f| !f.is_extended() && !f.is_error() && ours.contains(&f.id()))
-            })
-            .count()
-    };
+    let count_ours = |c: vcan_common::Collected<_>| fueltwin_frames(&c.frames);
     seen0.push(on0.stop());
     let n0: usize = seen0.into_iter().map(count_ours).sum();
     let (n1, n2) = (count_ours(on1.stop()), count_ours(on2.stop()));
@@ -768,6 +753,16 @@ fn an_alternative_name_of_the_vehicle_bus_is_the_vehicle_bus() {
     let _ = env.ip(&[
         "link", "property", "del", "dev", "vcan0", "altname", "vehlater",
     ]);
+    let n0 = fueltwin_frames(&on0.stop().frames);
+    println!("vehlater added after start: can_tx {tx}, can_tx_errors {tx_errors}, fueltwin frames on vcan0 {n0}");
+    assert_eq!(tx, 0, "{log}");
+    assert!(tx_errors > 0, "the refusal is counted");
+    assert!(log.contains("not transmitting"), "{log}");
+    assert_eq!(n0, 0, "nothing on the vehicle bus");
+}
+
+/// How many of `frames` are fueltwin's own output (identifiers of `dbc/fueltwin.dbc`).
+fn fueltwin_frames(frames: &[socketcan::CanAnyFrame]) -> usize {
     let ours = fueltwin::daemon::publish_can::OutputLayout::new(
         &fueltwin::signals::can_map::DbcResolver::new(None)
             .load("dbc/fueltwin.dbc")
@@ -775,18 +770,11 @@ fn an_alternative_name_of_the_vehicle_bus_is_the_vehicle_bus() {
     )
     .unwrap()
     .ids();
-    let n0 = on0
-        .stop()
-        .frames
+    frames
         .iter()
         .filter(|f| {
             fueltwin::daemon::bus::from_socketcan(f)
                 .is_some_and(|f| !f.is_extended() && !f.is_error() && ours.contains(&f.id()))
         })
-        .count();
-    println!("vehlater added after start: can_tx {tx}, can_tx_errors {tx_errors}, fueltwin frames on vcan0 {n0}");
-    assert_eq!(tx, 0, "{log}");
-    assert!(tx_errors > 0, "the refusal is counted");
-    assert!(log.contains("not transmitting"), "{log}");
-    assert_eq!(n0, 0, "nothing on the vehicle bus");
+        .count()
 }

@@ -12,7 +12,7 @@ use crate::calibrate::vehicle_file::{self, Change, Written};
 use crate::calibrate::{self as cal, CalibrationOptions};
 use crate::cli::args::CanInputArgs;
 use crate::cli::mode::ModeArg;
-use crate::cli::{exit, io, load, say};
+use crate::cli::{exit, io, load, resolve, say};
 use crate::estimator::EstimatorConfig;
 use crate::model::thermal::ThermalState;
 use crate::replay::ReplayOptions;
@@ -62,27 +62,6 @@ pub struct CalibrateArgs {
     pub max_iterations: usize,
     #[command(flatten)]
     pub can: CanInputArgs,
-}
-
-/// The text of the start vehicle file, for editing in place.
-fn vehicle_text(spec: &str) -> Option<String> {
-    let read = |p: &Path| {
-        crate::limits::read_to_string_capped(p, crate::limits::MAX_TOML_BYTES, "vehicle file").ok()
-    };
-    let path = Path::new(spec);
-    if path.extension().is_some() || path.components().count() > 1 {
-        return read(path);
-    }
-    let local = PathBuf::from(format!("config/vehicles/{spec}.toml"));
-    if let Some(t) = read(&local) {
-        return Some(t);
-    }
-    match spec {
-        "ford-fusion-2011" => Some(include_str!("../../config/vehicles/ford-fusion-2011.toml")),
-        "toyota-camry-2018" => Some(include_str!("../../config/vehicles/toyota-camry-2018.toml")),
-        _ => None,
-    }
-    .map(String::from)
 }
 
 fn write_json(path: &Option<PathBuf>, r: &Report) -> anyhow::Result<()> {
@@ -150,36 +129,20 @@ pub fn run(a: &CalibrateArgs) -> anyhow::Result<()> {
         },
         ..Default::default()
     };
-    let mut tests = Vec::new();
-    let mut failed = Vec::new();
-    let mut progress = say::Progress::new("calibrate: reading tests", a.files.len() as u64);
-    for f in &a.files {
-        let name = io::name(f, true);
-        match load::trace(f, &reader, &vehicle) {
-            Ok(trace) => tests.push(TestCase {
-                file: name.clone(),
+    let tests = load::every(
+        &a.files,
+        &reader,
+        &vehicle,
+        "tests",
+        "calibrate fits every test it is given",
+        |trace, name| {
+            Ok(TestCase {
+                file: name.to_string(),
                 trace,
                 opts: opts.clone(),
-            }),
-            Err(e) => {
-                if a.files.len() > 1 {
-                    eprintln!("error: {e:#}");
-                }
-                failed.push(e);
-            }
-        }
-        progress.advance(1, &name);
-    }
-    drop(progress);
-    if let Some(first) = failed.into_iter().next() {
-        if a.files.len() == 1 {
-            return Err(first);
-        }
-        return Err(exit::failure(
-            exit::kind_of(&first),
-            "some tests could not be used (see above); calibrate fits every test it is given: fix or leave out those files",
-        ));
-    }
+            })
+        },
+    )?;
     let mut findings: Vec<Finding> = Vec::new();
     let mut figures = Vec::new();
     for t in &tests {
@@ -273,7 +236,7 @@ pub fn run(a: &CalibrateArgs) -> anyhow::Result<()> {
             }
         }
         let header = header_lines(a, &report);
-        let original = vehicle_text(&a.vehicle);
+        let original = resolve::vehicle_text(Some(&a.vehicle));
         let (text, how) =
             vehicle_file::write_text(original.as_deref(), &fit.vehicle, &changes, &header, &date);
         io::write_text(out, &text)?;

@@ -69,40 +69,20 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<()> {
     let to_stderr = [&a.json, &a.report, &a.write_vehicle]
         .iter()
         .any(|p| p.as_deref().is_some_and(io::is_stdio));
-    let mut trips = Vec::new();
-    let mut failed: Vec<anyhow::Error> = Vec::new();
-    let mut progress = say::Progress::new("diagnose: reading trips", a.files.len() as u64);
-    for f in &a.files {
-        let name = io::name(f, true);
-        progress.advance(0, &name);
-        let got = load::trace(f, &reader, &vehicle).and_then(|trace| {
+    let trips = load::every(
+        &a.files,
+        &reader,
+        &vehicle,
+        "trips",
+        "diagnose needs every trip it is given",
+        |trace, name| {
             let trip = Trip::from_trace(&trace, default_stale_after_s());
             if !trip.measured_gps.iter().any(|m| m.is_finite()) {
                 return Err(exit::data(format!("{name}: no measured fuel rate; diagnose compares the model with a measurement (fuel_rate_gps, or map one with --inputs)")));
             }
             Ok(trip)
-        });
-        match got {
-            Ok(t) => trips.push(t),
-            Err(e) => {
-                if a.files.len() > 1 {
-                    eprintln!("error: {e:#}");
-                }
-                failed.push(e);
-            }
-        }
-        progress.advance(1, &name);
-    }
-    drop(progress);
-    if let Some(first) = failed.into_iter().next() {
-        if a.files.len() == 1 {
-            return Err(first);
-        }
-        return Err(exit::failure(
-            exit::kind_of(&first),
-            "some trips could not be used (see above); diagnose needs every trip it is given: fix or leave out those files",
-        ));
-    }
+        },
+    )?;
     let data = Dataset {
         trips,
         config: EstimatorConfig {

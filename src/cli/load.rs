@@ -161,6 +161,50 @@ pub fn print_warnings(trace: &Trace) {
     }
 }
 
+/// Reads every file of `files` as a trace and turns it into a `T` with `make`, for the commands
+/// whose result depends on every file (diagnose, calibrate): each file that cannot be read or
+/// used is reported as it is met, and then the command fails with the first failure's status,
+/// before any work is done. `what` names the files in messages ("trips", "tests") and `why`
+/// says why each one is needed. Shows progress on a terminal.
+pub fn every<T>(
+    files: &[std::path::PathBuf],
+    r: &Reader,
+    vehicle: &Vehicle,
+    what: &str,
+    why: &str,
+    mut make: impl FnMut(Trace, &str) -> anyhow::Result<T>,
+) -> anyhow::Result<Vec<T>> {
+    let mut out = Vec::new();
+    let mut failed: Vec<anyhow::Error> = Vec::new();
+    let command = why.split_whitespace().next().unwrap_or("fueltwin");
+    let mut progress = say::Progress::new(format!("{command}: reading {what}"), files.len() as u64);
+    for f in files {
+        let name = io::name(f, true);
+        progress.advance(0, &name);
+        match trace(f, r, vehicle).and_then(|t| make(t, &name)) {
+            Ok(x) => out.push(x),
+            Err(e) => {
+                if files.len() > 1 {
+                    eprintln!("error: {e:#}");
+                }
+                failed.push(e);
+            }
+        }
+        progress.advance(1, &name);
+    }
+    drop(progress);
+    match failed.into_iter().next() {
+        None => Ok(out),
+        Some(first) if files.len() == 1 => Err(first),
+        Some(first) => Err(exit::failure(
+            exit::kind_of(&first),
+            format!(
+                "some {what} could not be used (see above); {why}: fix or leave out those files"
+            ),
+        )),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

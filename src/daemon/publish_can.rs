@@ -353,42 +353,23 @@ pub async fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::daemon::health::HealthSnapshot;
-    use crate::daemon::ticker::EstimatorState;
-    use crate::estimator::{Estimator, EstimatorConfig, Inputs};
     use crate::signals::CHANNEL_COUNT;
-    use crate::stream::StreamRecord;
 
     #[test]
     fn frames_decode_back_per_the_dbc() {
         let dbc =
             Dbc::from_text(crate::signals::can_map::BUILTIN_DBCS[2].1, "fueltwin.dbc").unwrap();
         let layout = OutputLayout::new(&dbc).unwrap();
-        let v = crate::cli::resolve::vehicle(None).unwrap();
-        let mut est = Estimator::new(&v, EstimatorConfig::default());
-        let x = Inputs {
-            speed_mps: 15.0,
-            fuel_gps: Some(1.2),
-            ..Default::default()
-        };
-        est.step(&x, 0.1);
-        let e = est.step(&x, 0.1);
-        let p = Published {
-            step: 20,
-            record: StreamRecord {
-                time_s: 1.0,
-                unix_time_s: None,
-                estimate: e,
-                ages_s: [None; CHANNEL_COUNT],
-            },
-            state: EstimatorState::Degraded,
-            stale_mask: 0b101,
-            stale: vec![],
-            stuck: vec![],
-            health: HealthSnapshot::default(),
-            observer: true,
-            effects_on: 3,
-        };
+        let mut p = crate::daemon::ticker::tests::published_at_15_mps();
+        p.step = 20;
+        p.record.time_s = 1.0;
+        p.record.unix_time_s = None;
+        p.record.ages_s = [None; CHANNEL_COUNT];
+        p.stale_mask = 0b101;
+        p.stale = vec![];
+        p.stuck = vec![];
+        p.effects_on = 3;
+        let e = p.record.estimate;
         let mut out = Vec::new();
         layout.frames(&p, &mut out).unwrap();
         assert_eq!(out.len(), 7);

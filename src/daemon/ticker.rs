@@ -380,15 +380,14 @@ fn system_unix_s() -> Option<f64> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::estimator::Inputs;
     use crate::signals::CHANNEL_COUNT;
 
-    /// The seam that broke `watch` on the daemon's socket: the daemon's JSON line has each key
-    /// once, and `watch`'s reader takes it whole, health and stuck inputs included.
-    #[test]
-    fn the_daemons_line_reads_back_in_watch_with_no_key_twice() {
+    /// A published step of the Fusion at 15 m/s with 1.2 g/s measured, in the degraded state
+    /// with a stale and a stuck input: for the publishers' tests.
+    pub(crate) fn published_at_15_mps() -> Published {
         let v = crate::cli::resolve::vehicle(None).unwrap();
         let mut est = Estimator::new(&v, EstimatorConfig::default());
         let x = Inputs {
@@ -398,7 +397,7 @@ mod tests {
         };
         est.step(&x, 0.1);
         let e = est.step(&x, 0.1);
-        let p = Published {
+        Published {
             step: 1,
             record: StreamRecord {
                 time_s: 1_765_000_000.25,
@@ -413,7 +412,15 @@ mod tests {
             health: HealthSnapshot::default(),
             observer: true,
             effects_on: 0,
-        };
+        }
+    }
+
+    /// The seam that broke `watch` on the daemon's socket: the daemon's JSON line has each key
+    /// once, and `watch`'s reader takes it whole, health and stuck inputs included.
+    #[test]
+    fn the_daemons_line_reads_back_in_watch_with_no_key_twice() {
+        let p = published_at_15_mps();
+        let e = p.record.estimate;
         let line = p.json_line();
         assert!(line.ends_with('\n') && !line.trim_end().contains('\n'));
         // serde_json::Value keeps the last of duplicate keys silently: count them by hand.
