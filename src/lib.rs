@@ -7,10 +7,12 @@
 pub mod backoff;
 pub mod calibrate;
 pub mod can;
+pub mod catalogue;
 pub mod cli;
 pub mod daemon;
 pub mod diagnose;
 pub mod estimator;
+pub mod exit;
 pub mod limits;
 pub mod model;
 pub mod persist;
@@ -18,4 +20,5 @@ pub mod replay;
 pub mod signals;
 pub mod sim;
 pub mod stream;
+pub mod summary;
 pub mod watch;

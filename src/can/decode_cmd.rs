@@ -85,7 +85,7 @@ pub fn decode_log_with(
     out: &mut dyn Write,
     options: DecodeOptions,
 ) -> anyhow::Result<DecodeStats> {
-    use crate::cli::exit;
+    use crate::exit;
     let db = Dbc::from_file(dbc).map_err(|e| match e {
         super::dbc::DbcLoadError::Read { .. } => exit::io(e.to_string()),
         _ => exit::usage(e.to_string()),

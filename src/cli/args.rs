@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
+use crate::cli::input_args::{CanInputArgs, InputFormat};
 use crate::cli::mode::ModeArg;
 
 /// fueltwin: real-time fuel-rate estimation with a thermally sensitive powertrain model, and
@@ -24,35 +25,6 @@ pub struct Cli {
     pub verbose: bool,
     #[command(subcommand)]
     pub command: Command,
-}
-
-/// The format of an input file: by extension (`.log` candump, else CSV) or, for standard input,
-/// by content (candump lines start with `(` and a time stamp).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum InputFormat {
-    /// `.log` is a candump log, anything else CSV; `-` is recognised by its first line.
-    #[default]
-    Auto,
-    /// Canonical CSV, or any layout with --inputs.
-    Csv,
-    /// A candump log (`candump -L` format).
-    Candump,
-}
-
-/// What the candump inputs of replay, diagnose and calibrate are read with.
-#[derive(Debug, Clone, Default, clap::Args)]
-pub struct CanInputArgs {
-    /// Signal map for candump logs (config/fueltwin.toml layout); default the built-in one.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// A bus of the signal map was recorded on another interface: NAME=IFACE, e.g.
-    /// `--bus vehicle=vcan0 --bus instrumentation=vcan1` (as canplayer maps interfaces);
-    /// repeat for several.
-    #[arg(long = "bus", value_name = "NAME=IFACE")]
-    pub bus: Vec<String>,
-    /// Input format: auto (by extension; standard input by its first line), csv or candump.
-    #[arg(long, value_enum, default_value = "auto")]
-    pub format: InputFormat,
 }
 
 /// The commands.

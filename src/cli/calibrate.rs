@@ -10,7 +10,7 @@ use crate::calibrate::params::{parse_list, DEFAULT_PARAMS};
 use crate::calibrate::report::{today_utc, Report};
 use crate::calibrate::vehicle_file::{self, Change, Written};
 use crate::calibrate::{self as cal, CalibrationOptions};
-use crate::cli::args::CanInputArgs;
+use crate::cli::input_args::CanInputArgs;
 use crate::cli::mode::ModeArg;
 use crate::cli::{exit, io, load, resolve, say};
 use crate::estimator::EstimatorConfig;

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use crate::cli::args::CanInputArgs;
+use crate::cli::input_args::CanInputArgs;
 use crate::cli::{exit, io, load, resolve, say};
 use crate::diagnose::dataset::{Dataset, Trip};
 use crate::diagnose::{diagnose_with_progress, html, vehicle_out, Options};

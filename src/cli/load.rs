@@ -6,7 +6,7 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use crate::cli::args::{CanInputArgs, InputFormat};
+use crate::cli::input_args::{CanInputArgs, InputFormat};
 use crate::cli::{exit, io, resolve, say};
 use crate::model::Vehicle;
 use crate::replay::{format_by_content, load_trace_from, load_trace_with, FileFormat};

@@ -1,6 +1,7 @@
 //! `fueltwin simulate`: a synthetic trip to canonical CSV or a candump log.
 
-use crate::cli::args::{InputFormat, SimulateArgs};
+use crate::cli::args::SimulateArgs;
+use crate::cli::input_args::InputFormat;
 use crate::cli::{exit, io, ranges, resolve};
 use crate::sim::{simulate, write_csv, Cycle, Scenario};
 use std::io::Write as _;

@@ -59,7 +59,7 @@ pub fn run(a: &WatchArgs) -> anyhow::Result<()> {
             let (vehicle, reader) = crate::cli::load::setup(
                 a.vehicle.as_deref(),
                 a.inputs.as_deref(),
-                &crate::cli::args::CanInputArgs::default(),
+                &crate::cli::input_args::CanInputArgs::default(),
             )?;
             let trace = crate::cli::load::trace(file, &reader, &vehicle)?;
             if trace.span().is_none() {

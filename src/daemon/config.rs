@@ -182,25 +182,6 @@ pub struct CanOut {
     pub guarded: Vec<String>,
 }
 
-/// The kernel's index of interface `name` (an alternative name resolves to its device's
-/// index), or `None` where there is no such interface now.
-pub fn interface_index(name: &str) -> Option<u32> {
-    let c = std::ffi::CString::new(name).ok()?;
-    // SAFETY: `c` is a valid NUL-terminated string for the duration of the call.
-    let i = unsafe { libc::if_nametoindex(c.as_ptr()) };
-    (i != 0).then_some(i)
-}
-
-/// The vehicle bus among `guarded` that is the same device as `interface` (by name, or by
-/// index where both exist now), if any.
-pub fn same_device<'a>(interface: &str, guarded: &'a [String]) -> Option<&'a str> {
-    let idx = interface_index(interface);
-    guarded
-        .iter()
-        .find(|g| *g == interface || (idx.is_some() && interface_index(g) == idx))
-        .map(String::as_str)
-}
-
 /// A checked configuration, ready to run.
 #[derive(Debug, Clone)]
 pub struct Config {
@@ -429,7 +410,7 @@ impl Config {
                         .map(|b| b.interface.clone())
                         .collect()
                 };
-                if let Some(g) = same_device(&c.interface, &guarded) {
+                if let Some(g) = crate::daemon::iface::same_device(&c.interface, &guarded) {
                     let b = map
                         .buses
                         .iter()
@@ -525,7 +506,7 @@ pub fn file_path(given: Option<&Path>) -> PathBuf {
 }
 
 /// The vehicle a configuration names: a path (relative to the config's folder first) or a name
-/// that [`crate::cli::resolve::vehicle`] finds.
+/// that [`crate::catalogue::vehicle`] finds.
 fn load_vehicle(spec: Option<&str>, base: Option<&Path>) -> anyhow::Result<Vehicle> {
     if let (Some(s), Some(b)) = (spec, base) {
         let p = Path::new(s);
@@ -536,25 +517,12 @@ fn load_vehicle(spec: Option<&str>, base: Option<&Path>) -> anyhow::Result<Vehic
             }
         }
     }
-    crate::cli::resolve::vehicle(spec)
+    crate::catalogue::vehicle(spec)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn the_same_device_by_name_or_by_index() {
-        let guarded = vec!["lo".to_string()];
-        assert_eq!(same_device("lo", &guarded), Some("lo"));
-        assert!(interface_index("lo").is_some());
-        assert_eq!(
-            same_device("ftnone0", &guarded),
-            None,
-            "no such interface now"
-        );
-        assert_eq!(interface_index("bad\0name"), None);
-    }
 
     #[test]
     fn shipped_config_is_valid() {

@@ -11,6 +11,7 @@
 //! * [`publish_socket`], [`publish_csv`], [`publish_can`]: the outputs;
 //! * [`shutdown`]: SIGTERM/SIGINT to every task, outputs flushed;
 //! * [`state`]: the thermal state saved every few seconds and restored (soaked) at start;
+//! * [`iface`]: interface names to devices (the vehicle-bus guard);
 //! * [`health`]: counters (frames, decode errors, unknown ids, error frames, bus-off,
 //!   reconnects), in the stream and the log;
 //! * [`notify`]: systemd readiness and watchdog.
@@ -22,6 +23,7 @@
 pub mod bus;
 pub mod config;
 pub mod health;
+pub mod iface;
 pub mod log_source;
 pub mod notify;
 pub mod publish_can;
@@ -85,7 +87,7 @@ pub struct RunReport {
     /// The last published step.
     pub last: Option<Arc<Published>>,
     /// The totals, as `replay` prints them.
-    pub summary: crate::replay::Summary,
+    pub summary: crate::summary::Summary,
 }
 
 /// Queue lengths between the ticker and the publishers (steps).

@@ -290,7 +290,7 @@ pub async fn run(
             }
             CanSink::Socket(iface, guarded) => {
                 if sock.is_none() && tokio::time::Instant::now() >= retry_at {
-                    if let Some(g) = crate::daemon::config::same_device(iface, guarded) {
+                    if let Some(g) = crate::daemon::iface::same_device(iface, guarded) {
                         let d = backoff.next_delay();
                         retry_at = tokio::time::Instant::now() + d;
                         inc(&health.can_tx_errors);

@@ -159,7 +159,7 @@ mod tests {
     use super::*;
 
     fn fusion() -> Vehicle {
-        crate::cli::resolve::vehicle(None).unwrap()
+        crate::catalogue::vehicle(None).unwrap()
     }
 
     #[test]
