@@ -778,3 +778,83 @@ fn fueltwin_frames(frames: &[socketcan::CanAnyFrame]) -> usize {
         })
         .count()
 }
+
+/// Every frame the bus carried is accounted for: under a flood written as fast as the kernel
+/// takes it, the frames the daemon read plus those the kernel dropped from its receive queue
+/// (`rx_dropped`, from the socket's drop counter) equal the frames sent. Before, a daemon that
+/// fell behind lost frames uncounted (at 50× playback 317,616 received, 317,296 counted).
+#[test]
+fn frames_lost_in_the_receive_queue_are_counted() {
+    let Some(env) =
+        vcan_common::in_vcan_env_or_reexec("frames_lost_in_the_receive_queue_are_counted")
+    else {
+        return;
+    };
+    let dir = env.work_path("rxdrop");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let trip = dir.join("trip.log");
+    write_trip(&trip, 10);
+    let d = Daemon::start(&dir);
+    let frames: Vec<CanFrame> = frames_of(&trip)
+        .into_iter()
+        .filter(|(_, bus, _)| *bus == 0)
+        .map(|(_, _, f)| f)
+        .collect();
+    let got =
+        |d: &Daemon| bus_health(d, "vehicle", "frames") + bus_health(d, "vehicle", "rx_dropped");
+    // A normal trip first, so that the daemon steps and publishes its health; then quiet.
+    let stop = Arc::new(AtomicBool::new(false));
+    let feed = feeder(frames_of(&trip), Arc::clone(&stop));
+    assert!(
+        vcan_common::wait_until(Duration::from_secs(10), || d.last().is_some()),
+        "{}",
+        d.log_text()
+    );
+    stop.store(true, Ordering::Relaxed);
+    let _ = feed.join();
+    let mut before = got(&d);
+    vcan_common::wait_until(Duration::from_secs(5), || {
+        std::thread::sleep(Duration::from_millis(300));
+        let now = got(&d);
+        let quiet = now == before;
+        before = now;
+        quiet
+    });
+    let tx = vcan_common::open_can_fd("vcan0");
+    let mut sent = 0u64;
+    let t = Instant::now();
+    for k in 0..300_000usize {
+        let sf = to_socketcan(&frames[k % frames.len()]).unwrap();
+        // vcan delivers to every receiver's queue within the write: a full sender buffer is
+        // retried, so `sent` counts frames the bus carried.
+        loop {
+            match tx.write_frame(&sf) {
+                Ok(()) => {
+                    sent += 1;
+                    break;
+                }
+                Err(e) if e.raw_os_error() == Some(libc::ENOBUFS) => {
+                    std::thread::sleep(Duration::from_micros(50))
+                }
+                Err(e) => panic!("write: {e}"),
+            }
+        }
+    }
+    let secs = t.elapsed().as_secs_f64();
+    let settled = vcan_common::wait_until(Duration::from_secs(30), || got(&d) - before >= sent);
+    let read = bus_health(&d, "vehicle", "frames");
+    let dropped = bus_health(&d, "vehicle", "rx_dropped");
+    let (_, log) = d.stop();
+    println!(
+        "flood: {sent} frames in {secs:.1} s ({:.0}/s); read {}, dropped in the receive queue {dropped}",
+        sent as f64 / secs,
+        read
+    );
+    assert!(
+        settled,
+        "read + dropped = {} of {sent}\n{log}",
+        read + dropped - before
+    );
+    assert_eq!(read + dropped - before, sent, "every frame accounted for");
+}

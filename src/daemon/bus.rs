@@ -249,11 +249,16 @@ impl BusTask {
                         .up
                         .store(true, std::sync::atomic::Ordering::Relaxed);
                     let mut got_frames = false;
+                    let mut drops = DropCount::default();
                     loop {
                         let r = tokio::select! {
                             r = read_frame(&sock) => r,
-                            _ = self.shutdown.recv() => return,
+                            _ = self.shutdown.recv() => {
+                                drops.update(&sock, &self.health, true);
+                                return;
+                            }
                         };
+                        drops.update(&sock, &self.health, r.is_err());
                         match r {
                             Ok(f) => {
                                 if !got_frames {
@@ -325,6 +330,80 @@ fn open_socket(iface: &str) -> std::io::Result<AsyncCan> {
         tokio::io::unix::AsyncFd::register_with_interest(s, Interest::READABLE | Interest::ERROR)
     }
     .map_err(|e| e.into_parts().1)
+}
+
+/// The kernel's count of frames dropped from one socket's receive queue, read every so often
+/// and added to the bus's `rx_dropped`. A raw CAN socket whose reader falls behind loses
+/// frames silently (the controller's overflow error frames do not see it); `SO_MEMINFO`
+/// returns the socket's drop counter (`SK_MEMINFO_DROPS`), the same count `SO_RXQ_OVFL` would
+/// attach to every message, without changing how frames are read.
+#[derive(Debug)]
+struct DropCount {
+    /// Drops of this socket already added to the health counter.
+    seen: u64,
+    /// Frames since the last reading.
+    since: u32,
+    /// When it was last read.
+    last: std::time::Instant,
+}
+
+impl Default for DropCount {
+    fn default() -> Self {
+        DropCount {
+            seen: 0,
+            since: 0,
+            last: std::time::Instant::now(),
+        }
+    }
+}
+
+impl DropCount {
+    /// Frames between two readings at most (a reading is one system call).
+    const EVERY_FRAMES: u32 = 256;
+
+    /// Reads the counter when `now` is asked for, every [`Self::EVERY_FRAMES`] frames or
+    /// every 100 ms, and adds what is new to `health.rx_dropped`.
+    fn update(&mut self, sock: &AsyncCan, health: &BusHealth, now: bool) {
+        self.since += 1;
+        if !now
+            && self.since < Self::EVERY_FRAMES
+            && self.last.elapsed() < std::time::Duration::from_millis(100)
+        {
+            return;
+        }
+        self.since = 0;
+        self.last = std::time::Instant::now();
+        if let Some(d) = socket_drops(sock) {
+            if d > self.seen {
+                health
+                    .rx_dropped
+                    .fetch_add(d - self.seen, std::sync::atomic::Ordering::Relaxed);
+                self.seen = d;
+            }
+        }
+    }
+}
+
+/// The socket's receive-queue drop count, `SO_MEMINFO`'s `SK_MEMINFO_DROPS` (Linux 3.x on).
+fn socket_drops(sock: &AsyncCan) -> Option<u64> {
+    use std::os::fd::AsRawFd;
+    /// `SO_MEMINFO` in asm-generic/socket.h (the libc crate does not name it).
+    const SO_MEMINFO: libc::c_int = 55;
+    let mut info = [0u32; 9];
+    let mut len = std::mem::size_of_val(&info) as libc::socklen_t;
+    // SAFETY: `info` is a writable buffer of `len` bytes; the descriptor is the socket's own,
+    // open for as long as `sock` lives.
+    let r = unsafe {
+        libc::getsockopt(
+            sock.get_ref().as_raw_fd(),
+            libc::SOL_SOCKET,
+            SO_MEMINFO,
+            info.as_mut_ptr().cast(),
+            &mut len,
+        )
+    };
+    let i = libc::SK_MEMINFO_DROPS as usize;
+    (r == 0 && len as usize >= (i + 1) * 4).then(|| u64::from(info[i]))
 }
 
 /// Reads one frame, or the socket's pending error (ENETDOWN, ENODEV, ...).

@@ -64,6 +64,10 @@ pub struct BusHealth {
     pub error_passive: AtomicU64,
     /// Error frames reporting a receive-buffer overflow.
     pub rx_overflow: AtomicU64,
+    /// Frames the kernel dropped from fueltwin's own receive queue because it read too slowly
+    /// (the socket's drop count, `SO_MEMINFO`): frames the bus carried that the estimator
+    /// never saw.
+    pub rx_dropped: AtomicU64,
     /// Controller restarts reported.
     pub restarted: AtomicU64,
     /// Times the interface was opened again after a failure.
@@ -125,6 +129,7 @@ impl BusHealth {
             bus_off: g(&self.bus_off),
             error_passive: g(&self.error_passive),
             rx_overflow: g(&self.rx_overflow),
+            rx_dropped: g(&self.rx_dropped),
             restarted: g(&self.restarted),
             reconnects: g(&self.reconnects),
             read_errors: g(&self.read_errors),
@@ -208,6 +213,8 @@ pub struct BusHealthSnapshot {
     pub error_passive: u64,
     /// Receive-buffer overflows reported.
     pub rx_overflow: u64,
+    /// Frames dropped from fueltwin's receive queue (it read too slowly).
+    pub rx_dropped: u64,
     /// Controller restarts.
     pub restarted: u64,
     /// Reopenings after failures.
@@ -301,7 +308,7 @@ impl HealthSnapshot {
         );
         for (name, b) in &self.buses {
             s.push_str(&format!(
-                "; {name} ({}{}): frames {} used {} unknown ids {} decode errors {} error frames {} bus-off {} reconnects {}",
+                "; {name} ({}{}): frames {} used {} unknown ids {} decode errors {} error frames {} bus-off {} reconnects {} lost in the receive queue {}",
                 b.interface,
                 if b.up { "" } else { ", down" },
                 b.frames,
@@ -310,7 +317,8 @@ impl HealthSnapshot {
                 b.decode_errors,
                 b.error_frames,
                 b.bus_off,
-                b.reconnects
+                b.reconnects,
+                b.rx_dropped
             ));
         }
         s

@@ -83,6 +83,8 @@ pub struct BusFaults {
     pub rejected_values: u64,
     /// Reopenings after failures.
     pub reconnects: u64,
+    /// Frames lost in fueltwin's receive queue (it read too slowly).
+    pub rx_dropped: u64,
 }
 
 impl DaemonFaults {

@@ -562,6 +562,7 @@ pub fn faults_line(h: &DaemonFaults) -> Line<'static> {
     count(&mut spans, "unknown", h.total(|b| b.unknown_ids));
     count(&mut spans, "rejected", h.total(|b| b.rejected_values));
     count(&mut spans, "reconnect", h.total(|b| b.reconnects));
+    count(&mut spans, "lost", h.total(|b| b.rx_dropped));
     Line::from(spans)
 }
 
