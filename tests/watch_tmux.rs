@@ -139,15 +139,23 @@ fn tmp_dir(name: &str) -> PathBuf {
 
 /// A simulated UDDS trip as a CSV file, and the records the estimator makes of it.
 fn udds(dir: &Path) -> (PathBuf, Vec<StreamRecord>, fueltwin::replay::Summary) {
-    let csv = dir.join("udds.csv");
+    simulated(dir, "udds", &[], "udds.csv")
+}
+
+/// `simulate --cycle CYCLE EXTRA... --out DIR/FILE` (CSV or candump by the name), and the
+/// records and summary of its offline replay.
+fn simulated(
+    dir: &Path,
+    cycle: &str,
+    extra: &[&str],
+    file: &str,
+) -> (PathBuf, Vec<StreamRecord>, fueltwin::replay::Summary) {
+    let path = dir.join(file);
     let out = Command::new(env!("CARGO_BIN_EXE_fueltwin"))
-        .args([
-            "simulate",
-            "--cycle",
-            "udds",
-            "--out",
-            csv.to_str().unwrap(),
-        ])
+        .args(["simulate", "--cycle", cycle])
+        .args(extra)
+        .arg("--out")
+        .arg(&path)
         .output()
         .unwrap();
     assert!(
@@ -156,12 +164,12 @@ fn udds(dir: &Path) -> (PathBuf, Vec<StreamRecord>, fueltwin::replay::Summary) {
         String::from_utf8_lossy(&out.stderr)
     );
     let vehicle = resolve::vehicle(None).unwrap();
-    let trace = load_trace(&csv, &ColumnMap::canonical(), &vehicle).unwrap();
+    let trace = load_trace(&path, &ColumnMap::canonical(), &vehicle).unwrap();
     let mut recs = Vec::new();
     let summary = replay_trace(&trace, &vehicle, &ReplayOptions::default(), |r| {
         recs.push(*r)
     });
-    (csv, recs, summary)
+    (path, recs, summary)
 }
 
 /// The stream time in the header, `t 123.4 s`.
@@ -466,26 +474,7 @@ fn watch_reads_the_daemons_socket_under_tmux() {
     let bin = env!("CARGO_BIN_EXE_fueltwin");
     let wait = Duration::from_secs(30);
     let cycle = udds_head(&dir, 130);
-    let log = dir.join("trip.log");
-    let out = Command::new(bin)
-        .args([
-            "simulate",
-            "--cycle",
-            cycle.to_str().unwrap(),
-            "--start-c=20",
-        ])
-        .arg("--out")
-        .arg(&log)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let vehicle = resolve::vehicle(None).unwrap();
-    let trace = load_trace(&log, &ColumnMap::canonical(), &vehicle).unwrap();
-    let offline = replay_trace(&trace, &vehicle, &ReplayOptions::default(), |_| {});
+    let (log, _, offline) = simulated(&dir, cycle.to_str().unwrap(), &["--start-c=20"], "trip.log");
 
     let sock = dir.join("est.sock");
     let cfg = dir.join("ft.toml");
