@@ -340,6 +340,18 @@ pub fn leave_one_out(
     params: &[ParamSpec],
     opts: &CalibrationOptions,
 ) -> Result<Vec<LooFold>, CalibrateError> {
+    leave_one_out_with(tests, start, params, opts, &mut |_, _| {})
+}
+
+/// [`leave_one_out`], telling `on_fold(i, n)` before fold `i` of `n` (for a progress line: each
+/// fold is a whole fit).
+pub fn leave_one_out_with(
+    tests: &[TestCase],
+    start: &Vehicle,
+    params: &[ParamSpec],
+    opts: &CalibrationOptions,
+    on_fold: &mut dyn FnMut(usize, usize),
+) -> Result<Vec<LooFold>, CalibrateError> {
     if tests.len() < 2 {
         return Err(CalibrateError::Unidentifiable(
             "leave-one-out needs at least two tests".into(),
@@ -347,6 +359,7 @@ pub fn leave_one_out(
     }
     let mut folds = Vec::new();
     for i in 0..tests.len() {
+        on_fold(i, tests.len());
         let rest: Vec<TestCase> = tests
             .iter()
             .enumerate()

@@ -171,33 +171,42 @@ pub fn run(a: &CalibrateArgs) -> anyhow::Result<()> {
         },
         ..Default::default()
     };
-    let busy = say::level() >= say::Verbosity::Normal
-        && std::io::IsTerminal::is_terminal(&std::io::stderr());
-    if busy {
-        eprint!(
-            "calibrate: fitting {} parameter{} to {} test{}{}…",
+    // One unit for the fit on every test, one per leave-one-out fold (each a whole fit).
+    let folds = if a.validate { tests.len() as u64 } else { 0 };
+    let mut progress = say::Progress::new(
+        format!(
+            "calibrate: {} parameter{} on {} test{}",
             params.len(),
             if params.len() == 1 { "" } else { "s" },
             tests.len(),
-            if tests.len() == 1 { "" } else { "s" },
-            if a.validate {
-                ", then leave-one-out"
-            } else {
-                ""
-            }
-        );
-    }
+            if tests.len() == 1 { "" } else { "s" }
+        ),
+        1 + folds,
+    );
+    progress.advance(0, "fit on every test");
     let fitted = cal::fit(&tests, &vehicle, &params, &copts).and_then(|fit| {
+        progress.advance(1, "fit on every test");
         let loo = if a.validate {
-            Some(cal::leave_one_out(&tests, &vehicle, &params, &copts)?)
+            Some(cal::leave_one_out_with(
+                &tests,
+                &vehicle,
+                &params,
+                &copts,
+                &mut |i, n| {
+                    let what = format!(
+                        "leave-one-out: {} left out ({} of {n})",
+                        tests[i].file,
+                        i + 1
+                    );
+                    progress.advance(u64::from(i > 0), &what);
+                },
+            )?)
         } else {
             None
         };
         Ok((fit, loo))
     });
-    if busy {
-        eprint!("\r\x1b[2K");
-    }
+    drop(progress);
     let (fit, loo) = fitted.map_err(cal_error)?;
     let warnings: Vec<Finding> = findings
         .into_iter()
