@@ -141,77 +141,15 @@ fn spec(h: &str) -> ColumnSpec {
 
 /// Conversion (scale, offset) from `unit` to the canonical unit of input `name`.
 fn conversion(name: &str, unit: &str, density_kg_per_l: f64) -> Option<(f64, f64)> {
-    let u = unit.trim().to_ascii_lowercase();
-    let u = u.as_str();
-    let id = Some((1.0, 0.0));
-    match name {
-        "time_s" => match u {
-            "s" => id,
+    if name == "time_s" {
+        return match crate::signals::units::norm_unit(unit).as_str() {
+            "s" => Some((1.0, 0.0)),
             "ms" => Some((1e-3, 0.0)),
             "min" => Some((60.0, 0.0)),
             _ => None,
-        },
-        "speed_kph" => match u {
-            "kph" | "km/h" => id,
-            "mph" => Some((1.609_344, 0.0)),
-            "m/s" | "mps" => Some((3.6, 0.0)),
-            _ => None,
-        },
-        "coolant_c" | "oil_c" | "trans_oil_c" | "catalyst_c" | "ambient_c" => match u {
-            "c" | "degc" => id,
-            "f" | "degf" => Some((5.0 / 9.0, -32.0 * 5.0 / 9.0)),
-            "k" => Some((1.0, -273.15)),
-            _ => None,
-        },
-        "baro_kpa" => match u {
-            "kpa" => id,
-            "pa" => Some((1e-3, 0.0)),
-            "hpa" | "mbar" => Some((0.1, 0.0)),
-            "bar" => Some((100.0, 0.0)),
-            "psi" => Some((6.894_757, 0.0)),
-            "inhg" => Some((3.386_39, 0.0)),
-            _ => None,
-        },
-        "elevation_m" => match u {
-            "m" => id,
-            "ft" => Some((0.3048, 0.0)),
-            _ => None,
-        },
-        "grade_pct" => match u {
-            "pct" | "%" => id,
-            "ratio" => Some((100.0, 0.0)),
-            _ => None,
-        },
-        "fuel_rate_gps" => match u {
-            "g/s" => id,
-            "kg/h" => Some((1.0 / 3.6, 0.0)),
-            "g/h" => Some((1.0 / 3600.0, 0.0)),
-            "cm3/s" | "ccps" | "ml/s" => Some((density_kg_per_l, 0.0)),
-            "l/h" => Some((density_kg_per_l / 3.6, 0.0)),
-            "gal/h" => Some((density_kg_per_l * 3.785_411_784 / 3.6, 0.0)),
-            _ => None,
-        },
-        "pedal_pct" => match u {
-            "pct" | "%" => id,
-            "ratio" => Some((100.0, 0.0)),
-            _ => None,
-        },
-        "engine_rpm" => match u {
-            "rpm" => id,
-            "rad/s" => Some((30.0 / std::f64::consts::PI, 0.0)),
-            _ => None,
-        },
-        "engine_torque_nm" => match u {
-            "nm" | "n·m" | "n.m" => id,
-            "lbft" | "lb-ft" => Some((1.355_818, 0.0)),
-            _ => None,
-        },
-        "gear" | "ac_on" => match u {
-            "" | "-" => id,
-            _ => None,
-        },
-        _ => None,
+        };
     }
+    crate::signals::units::unit_conversion(Channel::from_column(name)?, unit, density_kg_per_l)
 }
 
 /// Most warnings kept in full per file; the rest are only counted.

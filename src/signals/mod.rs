@@ -9,6 +9,7 @@ pub mod plausible;
 pub mod sample;
 pub mod stuck;
 pub mod trace;
+pub mod units;
 
 pub use channel::{Channel, CHANNEL_COUNT};
 pub use csv_input::{read_csv, ColumnMap};
