@@ -103,6 +103,24 @@ fn num(x: Option<f64>, prec: usize) -> String {
     }
 }
 
+/// Unix times from here on (2001-09-09) are wall-clock times: the daemon's stream.
+const UNIX_TIME_FROM_S: f64 = 1e9;
+
+/// The header's stream time: ` t 123.4 s` on a file's clock, ` 17:35:02.3 UTC` for the
+/// daemon's Unix times (ten digits of seconds say nothing to the passenger seat).
+fn stream_time(t: Option<f64>) -> String {
+    match t {
+        Some(t) if t.is_finite() && t >= UNIX_TIME_FROM_S => {
+            let sod = t.rem_euclid(86_400.0);
+            let h = (sod / 3600.0).floor();
+            let m = ((sod - h * 3600.0) / 60.0).floor();
+            let sec = sod - h * 3600.0 - m * 60.0;
+            format!(" {h:02}:{m:02}:{sec:04.1} UTC")
+        }
+        t => format!(" t {} s", num(t, 1)),
+    }
+}
+
 /// A signed number, or "—"; one that rounds to zero gets no sign (no "-0.000").
 fn signed(x: Option<f64>, prec: usize) -> String {
     match x {
@@ -146,7 +164,7 @@ fn header_line<'a>(st: &'a WatchState, info: &'a ScreenInfo) -> Line<'a> {
         }
     }];
     let s = st.latest();
-    spans.push(format!(" t {} s", num(s.map(|s| s.time_s), 1)).bold());
+    spans.push(stream_time(s.map(|s| s.time_s)).bold());
     spans.push(format!("  {} km/h", num(s.map(|s| s.speed_kph), 1)).into());
     spans.push(format!("  window {} s", trim_num(st.window_s())).into());
     if let (Some(q), false) = (info.silent_s, info.paused) {
@@ -569,6 +587,14 @@ pub fn faults_line(h: &DaemonFaults) -> Line<'static> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_daemons_unix_time_is_a_clock_time() {
+        assert_eq!(stream_time(Some(123.44)), " t 123.4 s");
+        assert_eq!(stream_time(None), " t — s");
+        // 2025-12-06 09:46:40 UTC.
+        assert_eq!(stream_time(Some(1_765_014_400.25)), " 09:46:40.2 UTC");
+    }
 
     #[test]
     fn bars_and_ages() {
