@@ -189,6 +189,15 @@ impl StreamRecord {
     }
 }
 
+/// A CSV column's name: a field's own, or built from an effect or input name (only when the
+/// header is written: a row needs no names).
+#[derive(Clone, Copy)]
+enum Column {
+    Field(&'static str),
+    Effect(Effect),
+    Age(Channel),
+}
+
 /// One CSV cell: a number with the column's precision, empty where there is none.
 enum Cell {
     Num(f64, usize),
@@ -206,20 +215,20 @@ impl StreamJson {
             if !h.is_empty() {
                 h.push(',');
             }
-            h.push_str(&name);
+            match name {
+                Column::Field(f) => h.push_str(f),
+                Column::Effect(e) => h.push_str(&format!("effect_{}_gps", e.name())),
+                Column::Age(c) => h.push_str(&format!("age_{}_s", c.short())),
+            }
         });
         h
     }
 
     /// Calls `f` with each column's name and, for a record, its cell. The one list of columns.
-    fn visit_columns(
-        r: Option<&StreamJson>,
-        mut f: impl FnMut(std::borrow::Cow<'static, str>, Option<Cell>),
-    ) {
-        use std::borrow::Cow::Borrowed;
+    fn visit_columns(r: Option<&StreamJson>, mut f: impl FnMut(Column, Option<Cell>)) {
         macro_rules! col {
             ($name:literal, $cell:expr) => {
-                f(Borrowed($name), r.map($cell))
+                f(Column::Field($name), r.map($cell))
             };
         }
         col!("time_s", |r| Cell::Num(r.time_s, 2));
@@ -253,17 +262,18 @@ impl StreamJson {
             1
         ));
         for e in Effect::ALL {
-            let name = format!("effect_{}_gps", e.name());
             f(
-                name.into(),
+                Column::Effect(e),
                 r.map(|r| Cell::Num(r.effect_fuel_gps.0[e.index()], 5)),
             );
         }
         col!("wind_band_low_gps", |r| Cell::Num(r.wind_band_low_gps, 5));
         col!("wind_band_high_gps", |r| Cell::Num(r.wind_band_high_gps, 5));
         for c in Channel::ALL {
-            let name = format!("age_{}_s", c.short());
-            f(name.into(), r.map(|r| Cell::Opt(r.age_s.0[c.index()], 2)));
+            f(
+                Column::Age(c),
+                r.map(|r| Cell::Opt(r.age_s.0[c.index()], 2)),
+            );
         }
         col!("elapsed_s", |r| Cell::Num(r.elapsed_s, 2));
         col!("unix_time_s", |r| Cell::Opt(r.unix_time_s, 3));

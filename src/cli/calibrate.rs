@@ -133,6 +133,7 @@ pub fn run(a: &CalibrateArgs) -> anyhow::Result<()> {
         &a.files,
         &reader,
         &vehicle,
+        "calibrate",
         "tests",
         "calibrate fits every test it is given",
         |trace, name| {

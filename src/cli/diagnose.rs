@@ -73,6 +73,7 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<()> {
         &a.files,
         &reader,
         &vehicle,
+        "diagnose",
         "trips",
         "diagnose needs every trip it is given",
         |trace, name| {

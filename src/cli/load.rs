@@ -123,10 +123,8 @@ pub fn trace(path: &Path, r: &Reader, vehicle: &Vehicle) -> anyhow::Result<Trace
                 } else {
                     FileFormat::Candump
                 };
-                let f = std::fs::File::open(path)
-                    .map_err(|e| exit::io(format!("cannot open {}: {e}", path.display())))?;
                 load_trace_from(
-                    std::io::BufReader::with_capacity(1 << 16, f),
+                    io::open_input(path)?,
                     &path.display().to_string(),
                     format,
                     &r.columns,
@@ -164,19 +162,19 @@ pub fn print_warnings(trace: &Trace) {
 /// Reads every file of `files` as a trace and turns it into a `T` with `make`, for the commands
 /// whose result depends on every file (diagnose, calibrate): each file that cannot be read or
 /// used is reported as it is met, and then the command fails with the first failure's status,
-/// before any work is done. `what` names the files in messages ("trips", "tests") and `why`
-/// says why each one is needed. Shows progress on a terminal.
+/// before any work is done. `command` and `what` name the work and the files in messages
+/// ("diagnose", "trips") and `why` says why each one is needed. Shows progress on a terminal.
 pub fn every<T>(
     files: &[std::path::PathBuf],
     r: &Reader,
     vehicle: &Vehicle,
+    command: &str,
     what: &str,
     why: &str,
     mut make: impl FnMut(Trace, &str) -> anyhow::Result<T>,
 ) -> anyhow::Result<Vec<T>> {
     let mut out = Vec::new();
     let mut failed: Vec<anyhow::Error> = Vec::new();
-    let command = why.split_whitespace().next().unwrap_or("fueltwin");
     let mut progress = say::Progress::new(format!("{command}: reading {what}"), files.len() as u64);
     for f in files {
         let name = io::name(f, true);

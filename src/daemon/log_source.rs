@@ -114,12 +114,6 @@ pub fn start(play: &LogPlay, map: &CanMap, step: Duration) -> anyhow::Result<Log
     })
 }
 
-/// Why a pass over the log stopped early.
-enum Stop {
-    /// The daemon is gone (a bus task or the ticker closed its end).
-    DaemonGone,
-}
-
 /// The reader thread's state.
 struct Feeder {
     buses: Vec<(String, String)>,
@@ -143,8 +137,8 @@ impl Feeder {
         let mut offset_us = 0u64;
         loop {
             match self.play_once(&play.path, offset_us) {
-                Ok(Ok(end_us)) => offset_us = end_us,
-                Ok(Err(Stop::DaemonGone)) => return,
+                Ok(Some(end_us)) => offset_us = end_us,
+                Ok(None) => return,
                 Err(e) => {
                     tracing::error!("{e}");
                     return;
@@ -169,7 +163,8 @@ impl Feeder {
 
     /// Sends every step due before log time `upto_us` (or at it, with `inclusive`): each after
     /// the bus tasks have taken every frame sent so far, and waits for the ticker's snapshot.
-    fn ticks_before(&mut self, upto_us: u64, inclusive: bool) -> Result<(), Stop> {
+    /// False when the daemon is gone (the ticker closed its end).
+    fn ticks_before(&mut self, upto_us: u64, inclusive: bool) -> bool {
         while self.next_tick_us < upto_us || (inclusive && self.next_tick_us == upto_us) {
             let t_us = self.next_tick_us;
             self.wait_until(t_us);
@@ -185,15 +180,15 @@ impl Feeder {
                 unix_s: (self.unix_start_us.unwrap_or(0) + t_us) as f64 / 1e6,
             };
             if self.ticks.blocking_send(tick).is_err() || self.acks.recv().is_err() {
-                return Err(Stop::DaemonGone);
+                return false;
             }
             self.next_tick_us += self.step_us;
         }
-        Ok(())
+        true
     }
 
-    /// One pass over the log: the log time reached (µs), or why it stopped.
-    fn play_once(&mut self, path: &Path, offset_us: u64) -> anyhow::Result<Result<u64, Stop>> {
+    /// One pass over the log: the log time reached (µs), or `None` when the daemon is gone.
+    fn play_once(&mut self, path: &Path, offset_us: u64) -> anyhow::Result<Option<u64>> {
         let f = std::fs::File::open(path)
             .map_err(|e| anyhow::anyhow!("--from-log {}: {e}", path.display()))?;
         let mut rd = CandumpReader::new(std::io::BufReader::new(f));
@@ -225,19 +220,19 @@ impl Feeder {
             // A log whose clock goes backwards plays those frames at once.
             let log_us = offset_us + rec.timestamp_us.saturating_sub(first);
             last_us = last_us.max(log_us);
-            if let Err(stop) = self.ticks_before(last_us, false) {
-                return Ok(Err(stop));
+            if !self.ticks_before(last_us, false) {
+                return Ok(None);
             }
             self.wait_until(last_us);
             let ev = BusEvent::TimedFrame(rec.frame, last_us as f64 / 1e6);
             if self.txs[bus].blocking_send(ev).is_err() {
-                return Ok(Err(Stop::DaemonGone));
+                return Ok(None);
             }
         }
-        if let Err(stop) = self.ticks_before(last_us, true) {
-            return Ok(Err(stop));
+        if !self.ticks_before(last_us, true) {
+            return Ok(None);
         }
         // The next round starts one nominal frame gap later.
-        Ok(Ok(last_us + 10_000))
+        Ok(Some(last_us + 10_000))
     }
 }

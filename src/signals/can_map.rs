@@ -1438,20 +1438,11 @@ pub struct LogStats {
     pub end_us: Option<u64>,
 }
 
-const MAX_WARNINGS: usize = 50;
-
 /// A jump of the log's time stamps larger than this (µs), forwards or backwards, is a step of
 /// the logger's clock (NTP after boot, an RTC set late) rather than traffic: every message
 /// of a powertrain bus repeats within a second, so ten seconds of silence with the log going
 /// on is not a drive. The gap is removed (the trace goes on one frame gap later) and counted.
 pub const CLOCK_STEP_US: u64 = 10_000_000;
-
-fn warn(trace: &mut Trace, msg: String) {
-    trace.warning_count += 1;
-    if trace.warnings.len() < MAX_WARNINGS {
-        trace.warnings.push(msg);
-    }
-}
 
 /// Reads a candump log through `map` into a trace. Trace times are seconds since the log's
 /// first frame (the log's own clock, never the wall clock); the absolute start is in
@@ -1476,7 +1467,7 @@ pub fn read_candump<R: BufRead>(input: R, origin: &str, map: &Arc<CanMap>) -> (T
             Err(e) => {
                 stats.bad_lines += 1;
                 let stop = matches!(e.kind, crate::can::CandumpErrorKind::Io(_));
-                warn(&mut builder.trace, format!("{origin}: {e}"));
+                builder.trace.warn(format!("{origin}: {e}"));
                 if stop {
                     break;
                 }
@@ -1496,9 +1487,7 @@ pub fn read_candump<R: BufRead>(input: R, origin: &str, map: &Arc<CanMap>) -> (T
                 let b = map.bus_for_interface(name);
                 if b.is_none() {
                     stats.other_interfaces.push(name.to_string());
-                    warn(
-                        &mut builder.trace,
-                        format!(
+                    builder.trace.warn(format!(
                             "{origin}: line {line}: interface `{name}` is not a configured bus ({}); its frames are skipped (offline, `--bus NAME={name}` reads a bus from it)",
                             map.buses
                                 .iter()
@@ -1519,9 +1508,7 @@ pub fn read_candump<R: BufRead>(input: R, origin: &str, map: &Arc<CanMap>) -> (T
             stats.clock_steps += 1;
             let jump_s = (raw_us as f64 - last_raw_us as f64) / 1e6;
             if stats.clock_steps <= 3 {
-                warn(
-                    &mut builder.trace,
-                    format!("{origin}: line {line}: the time stamps jump by {jump_s:+.3} s; taken as a step of the logger's clock, the gap is removed"),
+                builder.trace.warn(format!("{origin}: line {line}: the time stamps jump by {jump_s:+.3} s; taken as a step of the logger's clock, the gap is removed"),
                 );
             }
             // Map this stamp to 10 ms after the latest time reached.
@@ -1534,9 +1521,7 @@ pub fn read_candump<R: BufRead>(input: R, origin: &str, map: &Arc<CanMap>) -> (T
         if ts_us < last_us {
             stats.backwards += 1;
             if stats.backwards <= 3 {
-                warn(
-                    &mut builder.trace,
-                    format!("{origin}: line {line}: time stamp goes backwards; samples older than the latest are dropped"),
+                builder.trace.warn(format!("{origin}: line {line}: time stamp goes backwards; samples older than the latest are dropped"),
                 );
             }
         }
@@ -1558,9 +1543,7 @@ pub fn read_candump<R: BufRead>(input: R, origin: &str, map: &Arc<CanMap>) -> (T
             stats.stuck_events += 1;
             if stats.stuck_events <= 5 {
                 let limit = map.stuck_after_s[c.index()];
-                warn(
-                    &mut builder.trace,
-                    format!("{origin}: line {line}: {} has not changed for {limit} s while moving: stuck, treated as missing until it changes", c.column()),
+                builder.trace.warn(format!("{origin}: line {line}: {} has not changed for {limit} s while moving: stuck, treated as missing until it changes", c.column()),
                 );
             }
         }
@@ -1583,14 +1566,11 @@ pub fn read_candump<R: BufRead>(input: R, origin: &str, map: &Arc<CanMap>) -> (T
                         format!("multiplexor value {value} selects no signal")
                     }
                 };
-                warn(
-                    &mut builder.trace,
-                    format!(
-                        "{origin}: line {line}: frame 0x{:X} ({}): {what}",
-                        rec.frame.id(),
-                        m.name
-                    ),
-                );
+                builder.trace.warn(format!(
+                    "{origin}: line {line}: frame 0x{:X} ({}): {what}",
+                    rec.frame.id(),
+                    m.name
+                ));
             }
             FrameOutcome::Decoded { .. } | FrameOutcome::Remote => {}
             FrameOutcome::UnknownId => {
@@ -1613,38 +1593,26 @@ pub fn read_candump<R: BufRead>(input: R, origin: &str, map: &Arc<CanMap>) -> (T
     }
     let mut trace = builder.trace;
     if stats.unknown_ids > 0 {
-        warn(
-            &mut trace,
-            format!(
-                "{origin}: {} frames with identifiers not in their bus's DBC (first {})",
-                stats.unknown_ids,
-                first_unknown.unwrap_or_default()
-            ),
-        );
+        trace.warn(format!(
+            "{origin}: {} frames with identifiers not in their bus's DBC (first {})",
+            stats.unknown_ids,
+            first_unknown.unwrap_or_default()
+        ));
     }
     if stats.error_frames > 0 {
-        warn(
-            &mut trace,
-            format!("{origin}: {} error frames", stats.error_frames),
-        );
+        trace.warn(format!("{origin}: {} error frames", stats.error_frames));
     }
     if stats.meter_resets > 0 {
-        warn(
-            &mut trace,
-            format!(
-                "{origin}: flow-meter totaliser reset {} times (differencing restarted)",
-                stats.meter_resets
-            ),
-        );
+        trace.warn(format!(
+            "{origin}: flow-meter totaliser reset {} times (differencing restarted)",
+            stats.meter_resets
+        ));
     }
     if trace.span().is_none() {
-        warn(
-            &mut trace,
-            format!(
-                "{origin}: no vehicle speed in the log (sources: {})",
-                map.sources[Channel::Speed.index()].join(", ")
-            ),
-        );
+        trace.warn(format!(
+            "{origin}: no vehicle speed in the log (sources: {})",
+            map.sources[Channel::Speed.index()].join(", ")
+        ));
     }
     (trace, stats)
 }

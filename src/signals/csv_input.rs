@@ -152,8 +152,6 @@ fn conversion(name: &str, unit: &str, density_kg_per_l: f64) -> Option<(f64, f64
     crate::signals::units::unit_conversion(Channel::from_column(name)?, unit, density_kg_per_l)
 }
 
-/// Most warnings kept in full per file; the rest are only counted.
-const MAX_WARNINGS: usize = 50;
 /// Longest accepted file (bytes): a hostile file must not exhaust memory.
 const MAX_FILE_BYTES: u64 = 2 << 30;
 /// Longest accepted line (bytes): a file without line breaks must not be read into one record.
@@ -295,12 +293,7 @@ pub fn read_csv_from<R: std::io::Read>(
         )));
     }
     let mut trace = Trace::new(origin);
-    let warn = |trace: &mut Trace, msg: String| {
-        trace.warning_count += 1;
-        if trace.warnings.len() < MAX_WARNINGS {
-            trace.warnings.push(format!("{origin}: {msg}"));
-        }
-    };
+    let warn = |trace: &mut Trace, msg: String| trace.warn(format!("{origin}: {msg}"));
     if *map == ColumnMap::canonical() {
         for (i, h) in headers.iter().enumerate() {
             if h.is_empty() || map.columns.values().any(|s| s.header == h) {

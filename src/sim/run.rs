@@ -336,11 +336,7 @@ mod tests {
     use crate::estimator::PowerFlows;
 
     fn fusion() -> Vehicle {
-        Vehicle::from_toml(
-            include_str!("../../config/vehicles/ford-fusion-2011.toml"),
-            "fusion",
-        )
-        .unwrap()
+        crate::catalogue::vehicle(None).unwrap()
     }
 
     #[test]
