@@ -63,7 +63,7 @@ impl<W: Write + Send> ParquetStream<W> {
     }
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "parquet"))]
 mod tests {
     use super::*;
     use crate::columnar::Kind;

@@ -177,7 +177,7 @@ pub fn write_parquet<W: Write + Send>(rows: &[TripRow], out: W) -> Result<W, Tab
     t.finish()
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "parquet"))]
 mod tests {
     use super::*;
 

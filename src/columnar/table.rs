@@ -2,17 +2,29 @@
 //! the Parquet writer every [`BATCH_ROWS`] rows so a long trip does not sit in memory as
 //! cells, Snappy-compressed (what pandas, Polars, DuckDB and Spark read without options).
 //! The file is readable only once [`ParquetTable::finish`] has written its footer.
+//!
+//! The writer needs the `parquet` cargo feature (on by default). Without it (the fuzz targets'
+//! build, which never writes Parquet and would otherwise spend minutes compiling arrow-rs with
+//! AFL's instrumentation) [`ParquetTable::new`] refuses with [`TableError::NotBuilt`], so every
+//! caller compiles unchanged and a user of such a build is told what to do.
 
 use std::io::Write;
+#[cfg(feature = "parquet")]
 use std::sync::Arc;
 
+#[cfg(feature = "parquet")]
 use arrow_array::builder::{
     BooleanBuilder, Float64Builder, Int64Builder, StringBuilder, UInt64Builder, UInt8Builder,
 };
+#[cfg(feature = "parquet")]
 use arrow_array::{ArrayRef, RecordBatch};
+#[cfg(feature = "parquet")]
 use arrow_schema::{DataType, Field, Schema as ArrowSchema, SchemaRef};
+#[cfg(feature = "parquet")]
 use parquet::arrow::ArrowWriter;
+#[cfg(feature = "parquet")]
 use parquet::basic::Compression;
+#[cfg(feature = "parquet")]
 use parquet::file::properties::WriterProperties;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -44,15 +56,22 @@ pub enum TableError {
         got: Kind,
         want: Kind,
     },
+    #[cfg(feature = "parquet")]
     #[error("parquet: {0}")]
     Parquet(#[from] parquet::errors::ParquetError),
+    #[cfg(feature = "parquet")]
     #[error("arrow: {0}")]
     Arrow(#[from] arrow_schema::ArrowError),
+    /// This build left out the Parquet writer (the `parquet` cargo feature).
+    #[cfg(not(feature = "parquet"))]
+    #[error("this fueltwin was built without Parquet support (the cargo feature `parquet`, on by default): rebuild it with the default features, or write CSV")]
+    NotBuilt,
 }
 
 impl From<TableError> for std::io::Error {
     fn from(e: TableError) -> Self {
         match e {
+            #[cfg(feature = "parquet")]
             TableError::Parquet(parquet::errors::ParquetError::External(x)) => {
                 match x.downcast::<std::io::Error>() {
                     Ok(io) => *io,
@@ -111,6 +130,7 @@ impl Schema {
     }
 
     /// The Arrow schema: every column nullable.
+    #[cfg(feature = "parquet")]
     pub fn arrow(&self) -> SchemaRef {
         let fields: Vec<Field> = self
             .names
@@ -122,6 +142,7 @@ impl Schema {
     }
 }
 
+#[cfg(feature = "parquet")]
 fn data_type(k: Kind) -> DataType {
     match k {
         Kind::F64 => DataType::Float64,
@@ -133,6 +154,7 @@ fn data_type(k: Kind) -> DataType {
     }
 }
 
+#[cfg(feature = "parquet")]
 /// One column being filled.
 enum Builder {
     F64(Float64Builder),
@@ -143,6 +165,7 @@ enum Builder {
     Str(StringBuilder),
 }
 
+#[cfg(feature = "parquet")]
 impl Builder {
     fn new(k: Kind) -> Builder {
         match k {
@@ -187,6 +210,7 @@ impl Builder {
     }
 }
 
+#[cfg(feature = "parquet")]
 /// A Parquet file being written row by row.
 pub struct ParquetTable<W: Write + Send> {
     writer: ArrowWriter<W>,
@@ -197,6 +221,7 @@ pub struct ParquetTable<W: Write + Send> {
     held: usize,
 }
 
+#[cfg(feature = "parquet")]
 impl<W: Write + Send> ParquetTable<W> {
     /// A new file on `out` with `schema`'s columns.
     pub fn new(out: W, schema: Schema) -> Result<Self, TableError> {
@@ -286,7 +311,52 @@ impl<W: Write + Send> ParquetTable<W> {
     }
 }
 
-#[cfg(test)]
+/// Without the `parquet` feature: a table that cannot be made, so the methods below are never
+/// reached (the [`Infallible`](std::convert::Infallible) field has no value).
+#[cfg(not(feature = "parquet"))]
+pub struct ParquetTable<W: Write + Send> {
+    never: std::convert::Infallible,
+    _out: std::marker::PhantomData<W>,
+}
+
+#[cfg(not(feature = "parquet"))]
+impl<W: Write + Send> ParquetTable<W> {
+    /// Refuses: this build has no Parquet writer.
+    pub fn new(_out: W, _schema: Schema) -> Result<Self, TableError> {
+        Err(TableError::NotBuilt)
+    }
+
+    /// Never reached (no table can be made).
+    pub fn push(&mut self, _row: &[Cell]) -> Result<(), TableError> {
+        match self.never {}
+    }
+
+    /// Never reached (no table can be made).
+    pub fn push_by(
+        &mut self,
+        _row: &[Cell],
+        _at: impl Fn(usize) -> usize,
+    ) -> Result<(), TableError> {
+        match self.never {}
+    }
+
+    /// Never reached (no table can be made).
+    pub fn flush(&mut self) -> Result<(), TableError> {
+        match self.never {}
+    }
+
+    /// Never reached (no table can be made).
+    pub fn schema(&self) -> &Schema {
+        match self.never {}
+    }
+
+    /// Never reached (no table can be made).
+    pub fn finish(self) -> Result<W, TableError> {
+        match self.never {}
+    }
+}
+
+#[cfg(all(test, feature = "parquet"))]
 mod tests {
     use super::*;
     use arrow_array::{Array, Float64Array, StringArray, UInt8Array};
