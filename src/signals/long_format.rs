@@ -86,21 +86,37 @@ fn parse_plain_decimal(s: &[u8], decimal_comma: bool) -> Option<f64> {
     if s.len() > 19 {
         return None;
     }
-    // One pass: digits into m, the one point's place noted, anything else refused.
+    // One pass: the digits before the point into m, then the point (at most one), then the
+    // digits after it; anything else refused. Two loops, so that a digit costs no test of
+    // whether the point has been seen.
     let mut m: u64 = 0;
-    let mut point = None;
-    for (i, &b) in s.iter().enumerate() {
+    let mut i = 0;
+    while let Some(&b) = s.get(i) {
         let d = b.wrapping_sub(b'0');
-        if d <= 9 {
-            m = m * 10 + u64::from(d);
-        } else if point.is_none() && (b == b'.' || (decimal_comma && b == b',')) {
-            point = Some(i);
-        } else {
+        if d > 9 {
+            break;
+        }
+        m = m * 10 + u64::from(d);
+        i += 1;
+    }
+    let mut k = 0;
+    let mut point = false;
+    if let Some(&b) = s.get(i) {
+        if !(b == b'.' || (decimal_comma && b == b',')) {
             return None;
         }
+        point = true;
+        let f = i + 1;
+        for &b in &s[f..] {
+            let d = b.wrapping_sub(b'0');
+            if d > 9 {
+                return None;
+            }
+            m = m * 10 + u64::from(d);
+        }
+        k = s.len() - f;
     }
-    let k = point.map_or(0, |p| s.len() - p - 1);
-    let digits = s.len() - usize::from(point.is_some());
+    let digits = s.len() - usize::from(point);
     if digits == 0 || m >= 1 << 53 {
         return None;
     }
@@ -588,12 +604,19 @@ pub fn apply_limits(trace: &mut Trace, map: &ColumnMap) {
         if s.len() < 10 {
             continue;
         }
-        let mut dt: Vec<f64> = s.windows(2).map(|w| w[1].0 - w[0].0).collect();
-        // The element a sort would put in the middle, without sorting the rest.
-        let mid = dt.len() / 2;
-        let median = *dt.select_nth_unstable_by(mid, f64::total_cmp).1;
         let limit = limits[ch.index()];
-        if median > 0.8 * limit {
+        let threshold = 0.8 * limit;
+        // The median interval (the element a sort would put at n/2 of the n intervals) exceeds
+        // the threshold exactly when at least n − n/2 intervals do: a count, with no list of
+        // intervals and no selection unless there is a warning to give. (A channel's times
+        // increase, so every interval is a positive number and the order is the usual one.)
+        let n = s.len() - 1;
+        let mid = n / 2;
+        let above = s.windows(2).filter(|w| w[1].0 - w[0].0 > threshold).count();
+        if above >= n - mid {
+            let mut dt: Vec<f64> = s.windows(2).map(|w| w[1].0 - w[0].0).collect();
+            // The element a sort would put in the middle, without sorting the rest.
+            let median = *dt.select_nth_unstable_by(mid, f64::total_cmp).1;
             let origin = trace.origin.clone();
             trace.warn(format!(
                 "{origin}: {} is sampled every {median:.1} s (median), close to or beyond its {limit} s staleness limit, so it will often read as missing: log fewer PIDs in the app, or set columns.{}.stale_after_s in the column map",

@@ -94,6 +94,11 @@ impl Plausible {
     pub fn retain(&mut self, trace: &mut Trace) -> usize {
         let mut dropped = 0;
         for ch in Channel::ALL {
+            // Without a ceiling only the speed has a bound to check (the rate): every sample
+            // of another channel is accepted, so its series is not walked.
+            if ch != Channel::Speed && self.ceiling[ch.index()] == f64::INFINITY {
+                continue;
+            }
             let mut first: Option<(f64, f64)> = None;
             let mut n = 0usize;
             let this = &mut *self;

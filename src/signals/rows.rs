@@ -179,6 +179,9 @@ impl<R: Read> RowReader<R> {
     /// Reads the next row, warning about a bad row (by its line) or an early stop through
     /// `trace`, prefixed by `origin`.
     pub fn next_row(&mut self, trace: &mut Trace, origin: &str) -> Row {
+        if self.plain_row() {
+            return Row::Read;
+        }
         let last = self.line;
         match self.read() {
             Ok(Some(Ok(()))) => Row::Read,
@@ -198,6 +201,42 @@ impl<R: Read> RowReader<R> {
                 Row::End
             }
         }
+    }
+
+    /// The common row in one pass, without the layers of [`RowReader::read`]: a whole line
+    /// already in the buffer, not blank, not over-long, ASCII and without a quote or a lone
+    /// carriage return (nearly every line of a logger's CSV). `false` where the line is
+    /// anything else, with nothing consumed: the general path then reads the same line (and
+    /// splits it again). The row is what the general path makes of it: the same split and
+    /// trim, the same line count.
+    #[inline]
+    fn plain_row(&mut self) -> bool {
+        if self.stopped || self.at_start || self.core_feed_end.is_some() {
+            return false;
+        }
+        let from = self.pos + self.searched;
+        let Some(p) = memchr::memchr(b'\n', &self.buf[from..self.len]) else {
+            return false;
+        };
+        let (start, end) = (self.pos, from + p);
+        if end - start > self.max_line {
+            return false;
+        }
+        let mut stop = end;
+        if stop > start && self.buf[stop - 1] == b'\r' {
+            stop -= 1;
+        }
+        if stop == start || self.split_line(start, stop) != Some(true) {
+            return false;
+        }
+        self.line = self.line_at_pos;
+        self.in_core = false;
+        self.text = start..stop;
+        self.consume_line(end, true);
+        // An ASCII row is valid UTF-8: trimming is all there is to do, and it cannot fail.
+        let trimmed = self.check_and_trim(true);
+        debug_assert!(trimmed.is_ok());
+        true
     }
 
     /// The next row into `text`/`bounds`: `Some(Ok)` a row, `Some(Err)` a row that is not
