@@ -178,48 +178,6 @@ pub struct Estimate {
     pub engine_side: Option<EngineSide>,
 }
 
-impl Estimate {
-    /// An estimate of nothing (zeros, `None`, every node at 0 °C), for [`Estimator::step`] to
-    /// write a step into: every field is written by the step.
-    fn blank() -> Self {
-        Estimate {
-            elapsed_s: 0.0,
-            speed_mps: 0.0,
-            fuel_predicted_gps: 0.0,
-            fuel_measured_gps: None,
-            residual_gps: None,
-            fuel_predicted_g: 0.0,
-            fuel_measured_g: 0.0,
-            fuel_predicted_matched_g: 0.0,
-            distance_m: 0.0,
-            mpg_predicted: None,
-            mpg_measured: None,
-            modelled: ThermalState::uniform(0.0),
-            measured_coolant_c: None,
-            measured_oil_c: None,
-            measured_trans_oil_c: None,
-            measured_catalyst_c: None,
-            gear_modelled: 0,
-            gear_measured: None,
-            engine_rpm_modelled: 0.0,
-            engine_rpm_measured: None,
-            gear_inferred: None,
-            bounds: Bounds::default(),
-            locked_up: false,
-            load_pct: 0.0,
-            effect_fuel_gps: [0.0; EFFECT_COUNT],
-            wind_band_gps: (0.0, 0.0),
-            ambient_c: 0.0,
-            air_density_kg_m3: 0.0,
-            grade: 0.0,
-            ac_w: 0.0,
-            cabin_c: None,
-            power: PowerFlows::default(),
-            engine_side: None,
-        }
-    }
-}
-
 /// The engine-side prediction of one step: measured torque and engine speed through the engine
 /// model alone (friction at this step's oil viscosity, enrichment, efficiency), beside the
 /// vehicle-side prediction that starts from the road load. Measured fuel minus the engine side
@@ -263,11 +221,6 @@ pub struct Estimator {
     /// Cabin temperature (°C), the A/C's state: kept apart from the parameters, started from
     /// the effect's `cabin_start_c` or its soak, followed only while the effect is on.
     cabin_c: f64,
-    /// The cabin step's last inputs (the bits of cabin temperature, ambient, cooling and dt)
-    /// and its result: the step is a pure function of them, and with the clutch open on a
-    /// steady ambient the cabin settles where the step returns its input, so most steps repeat
-    /// the last one exactly (and skip its division).
-    cabin_memo: Option<([u64; 4], f64)>,
     totals: Totals,
     /// Totals of the engine-side prediction: (engine-side fuel over the steps with torque,
     /// measured and engine-side fuel over the steps with torque and a measurement) (g).
@@ -324,7 +277,6 @@ impl Estimator {
             gear_inference: GearInference::default(),
             thermal: ThermalState::uniform(config.default_ambient_c),
             cabin_c: config.default_ambient_c,
-            cabin_memo: None,
             totals: Totals::default(),
             engine_side_totals: (0.0, 0.0, 0.0),
             wind_band: true,
@@ -388,24 +340,20 @@ impl Estimator {
     /// ([`conditioning`]), the base chain from road load to fuel ([`base`]), the attribution
     /// lanes and the wind band ([`lanes`]), then the thermal nodes and the totals.
     pub fn step(&mut self, x: &Inputs, dt: f64) -> Estimate {
-        let mut e = Estimate::blank();
-        self.advance(x, dt, &mut e);
-        e
+        self.advance(x, dt)
     }
 
     /// [`Estimator::step`] with the estimate written into `out` (the same bits): a caller that
     /// keeps one record and overwrites it every step (the replay loop) has the estimate
     /// written in place, where a returned one (about 500 bytes) is built and then copied.
     pub fn step_into(&mut self, x: &Inputs, dt: f64, out: &mut Estimate) {
-        self.advance(x, dt, out);
+        *out = self.advance(x, dt);
     }
 
-    /// The step itself, inlined into [`Estimator::step`] and [`Estimator::step_into`]. It
-    /// writes every field of `est` one by one (a pattern that names every field, so that none
-    /// can be left out): `*out = Estimate { .. }` in `step_into` had the compiler build the estimate on the
-    /// stack and copy its ~500 bytes, about a twentieth of the step's instructions.
+    /// The step itself, inlined into [`Estimator::step`] and [`Estimator::step_into`] so that
+    /// each builds the estimate where it goes.
     #[inline(always)]
-    fn advance(&mut self, x: &Inputs, dt: f64, est: &mut Estimate) {
+    fn advance(&mut self, x: &Inputs, dt: f64) -> Estimate {
         let ambient_c = x.ambient_c.unwrap_or(self.config.default_ambient_c);
         if !self.started {
             self.start(x, ambient_c);
@@ -546,15 +494,7 @@ impl Estimator {
         self.thermal = next;
         let cabin_now = self.cabin_c;
         if v.effects.air_conditioning.enabled {
-            let key = [cabin_now, ambient_c, ac.cooling_w, dt].map(f64::to_bits);
-            self.cabin_c = match self.cabin_memo {
-                Some((k, c)) if k == key => c,
-                _ => {
-                    let c = cabin::step(&d.cabin, cabin_now, ambient_c, ac.cooling_w, dt);
-                    self.cabin_memo = Some((key, c));
-                    c
-                }
-            };
+            self.cabin_c = cabin::step(&d.cabin, cabin_now, ambient_c, ac.cooling_w, dt);
         }
 
         // Totals.
@@ -562,87 +502,54 @@ impl Estimator {
         self.totals.add(dt, ds, fuel_gps, measured);
         let t = &self.totals;
         let pmax = max_power_w(&v.engine, &d.engine, out.engine_speed_rad_s).max(1.0);
-        let Estimate {
-            elapsed_s: o_elapsed_s,
-            speed_mps: o_speed_mps,
-            fuel_predicted_gps: o_fuel_predicted_gps,
-            fuel_measured_gps: o_fuel_measured_gps,
-            residual_gps: o_residual_gps,
-            fuel_predicted_g: o_fuel_predicted_g,
-            fuel_measured_g: o_fuel_measured_g,
-            fuel_predicted_matched_g: o_fuel_predicted_matched_g,
-            distance_m: o_distance_m,
-            mpg_predicted: o_mpg_predicted,
-            mpg_measured: o_mpg_measured,
-            modelled: o_modelled,
-            measured_coolant_c: o_measured_coolant_c,
-            measured_oil_c: o_measured_oil_c,
-            measured_trans_oil_c: o_measured_trans_oil_c,
-            measured_catalyst_c: o_measured_catalyst_c,
-            gear_modelled: o_gear_modelled,
-            gear_measured: o_gear_measured,
-            engine_rpm_modelled: o_engine_rpm_modelled,
-            engine_rpm_measured: o_engine_rpm_measured,
-            gear_inferred: o_gear_inferred,
-            bounds: o_bounds,
-            locked_up: o_locked_up,
-            load_pct: o_load_pct,
-            effect_fuel_gps: o_effect_fuel_gps,
-            wind_band_gps: o_wind_band_gps,
-            ambient_c: o_ambient_c,
-            air_density_kg_m3: o_air_density_kg_m3,
-            grade: o_grade,
-            ac_w: o_ac_w,
-            cabin_c: o_cabin_c,
-            power: o_power,
-            engine_side: o_engine_side,
-        } = est;
-        *o_elapsed_s = t.elapsed_s;
-        *o_speed_mps = v1;
-        *o_fuel_predicted_gps = fuel_gps;
-        *o_fuel_measured_gps = measured;
-        *o_residual_gps = measured.map(|m| m - fuel_gps);
-        *o_fuel_predicted_g = t.fuel_predicted_g;
-        *o_fuel_measured_g = t.fuel_measured_g;
-        *o_fuel_predicted_matched_g = t.fuel_predicted_matched_g;
-        *o_distance_m = t.distance_m;
-        *o_mpg_predicted = d.mpg(t.distance_m, t.fuel_predicted_g);
-        *o_mpg_measured = d.mpg(t.distance_matched_m, t.fuel_measured_g);
-        *o_modelled = modelled;
-        *o_measured_coolant_c = x.coolant_c;
-        *o_measured_oil_c = x.oil_c;
-        *o_measured_trans_oil_c = x.trans_oil_c;
-        *o_measured_catalyst_c = x.catalyst_c;
-        *o_gear_modelled = gear_model;
-        *o_gear_measured = x.gear;
-        *o_engine_rpm_modelled = out.converter.pump_speed_rad_s * RPM_PER_RAD_S;
-        *o_engine_rpm_measured = x.engine_rpm;
-        *o_gear_inferred = inferred;
-        *o_bounds = Bounds {
-            gear_inconsistent,
-            ..out.bounds
-        };
-        *o_locked_up = ctx.locked;
-        *o_load_pct = (100.0 * out.brake_w / pmax).clamp(0.0, 100.0);
-        *o_effect_fuel_gps = effect_fuel_gps;
-        *o_wind_band_gps = wind_band_gps;
-        *o_ambient_c = ambient_c;
-        *o_air_density_kg_m3 = cond.density_kg_m3;
-        *o_grade = cond.grade;
-        *o_ac_w = ac_w;
-        *o_cabin_c = v.effects.air_conditioning.enabled.then_some(cabin_now);
-        *o_power = PowerFlows {
-            road,
-            brake_w: out.brake_w,
-            gearbox_loss_w: out.gearbox_loss_w,
-            converter_loss_w: out.converter.loss_w,
-            accessories_w: acc_w,
-            friction_w: out.engine.friction_w,
-            indicated_w: out.engine.indicated_w,
-            service_brake_w: out.service_brake_w(),
-            fuel_w: out.engine.fuel_w,
-            rejected,
-        };
-        *o_engine_side = engine_side;
+        Estimate {
+            elapsed_s: t.elapsed_s,
+            speed_mps: v1,
+            fuel_predicted_gps: fuel_gps,
+            fuel_measured_gps: measured,
+            residual_gps: measured.map(|m| m - fuel_gps),
+            fuel_predicted_g: t.fuel_predicted_g,
+            fuel_measured_g: t.fuel_measured_g,
+            fuel_predicted_matched_g: t.fuel_predicted_matched_g,
+            distance_m: t.distance_m,
+            mpg_predicted: d.mpg(t.distance_m, t.fuel_predicted_g),
+            mpg_measured: d.mpg(t.distance_matched_m, t.fuel_measured_g),
+            modelled,
+            measured_coolant_c: x.coolant_c,
+            measured_oil_c: x.oil_c,
+            measured_trans_oil_c: x.trans_oil_c,
+            measured_catalyst_c: x.catalyst_c,
+            gear_modelled: gear_model,
+            gear_measured: x.gear,
+            engine_rpm_modelled: out.converter.pump_speed_rad_s * RPM_PER_RAD_S,
+            engine_rpm_measured: x.engine_rpm,
+            gear_inferred: inferred,
+            bounds: Bounds {
+                gear_inconsistent,
+                ..out.bounds
+            },
+            locked_up: ctx.locked,
+            load_pct: (100.0 * out.brake_w / pmax).clamp(0.0, 100.0),
+            effect_fuel_gps,
+            wind_band_gps,
+            ambient_c,
+            air_density_kg_m3: cond.density_kg_m3,
+            grade: cond.grade,
+            ac_w,
+            cabin_c: v.effects.air_conditioning.enabled.then_some(cabin_now),
+            power: PowerFlows {
+                road,
+                brake_w: out.brake_w,
+                gearbox_loss_w: out.gearbox_loss_w,
+                converter_loss_w: out.converter.loss_w,
+                accessories_w: acc_w,
+                friction_w: out.engine.friction_w,
+                indicated_w: out.engine.indicated_w,
+                service_brake_w: out.service_brake_w(),
+                fuel_w: out.engine.fuel_w,
+                rejected,
+            },
+            engine_side,
+        }
     }
 }

@@ -138,6 +138,7 @@ impl Trace {
             stale_after_s,
             active,
             n_active,
+            vals: [None; CHANNEL_COUNT],
         }
     }
 }
@@ -171,6 +172,10 @@ pub struct Ticks<'a> {
     /// these (a 10 Hz speed trace has one or two of the fifteen).
     active: [Channel; CHANNEL_COUNT],
     n_active: usize,
+    /// Each channel's value at the last tick (canonical units), `None` where it had none:
+    /// kept from tick to tick so that a tick writes the active channels' slots only (the rest
+    /// stay `None`) instead of clearing all fifteen.
+    vals: [Option<f64>; CHANNEL_COUNT],
 }
 
 impl Iterator for Ticks<'_> {
@@ -188,11 +193,14 @@ impl Iterator for Ticks<'_> {
 }
 
 impl Ticks<'_> {
-    /// The next tick as [`Iterator::next`] gives it, with the ages written into `ages_s` (every
-    /// slot: `None` for a channel without a sample yet) instead of into a new [`Tick`]: the
-    /// replay loop keeps one record and has the tick's ages put straight into it, where a
-    /// `Tick` would be built and copied (a tick is about 500 bytes). The time (s) and inputs
-    /// are returned; `None` after the last tick, `ages_s` then untouched.
+    /// The next tick as [`Iterator::next`] gives it, with the ages written into `ages_s`
+    /// instead of into a new [`Tick`]: the replay loop keeps one record and has the tick's ages
+    /// put straight into it, where a `Tick` would be built and copied (a tick is about 500
+    /// bytes). The slot of every channel the trace has samples of is written (`None` before
+    /// its first sample); the slots of the others are left as they are, so `ages_s` starts
+    /// as all `None` and is given back tick after tick (it then reads as [`Tick::ages_s`]).
+    /// The time (s) and inputs are returned; `None` after the last tick, `ages_s` then
+    /// untouched.
     #[inline]
     pub fn next_into(
         &mut self,
@@ -203,8 +211,7 @@ impl Ticks<'_> {
             return None;
         }
         self.k += 1;
-        let mut vals = [None; CHANNEL_COUNT];
-        *ages_s = [None; CHANNEL_COUNT];
+        let vals = &mut self.vals;
         for &ch in &self.active[..self.n_active] {
             let i = ch.index();
             let s = &self.trace.series[i];
@@ -214,12 +221,17 @@ impl Ticks<'_> {
             while *c + 1 < s.len() && s[*c + 1].0 <= t + 1e-9 {
                 *c += 1;
             }
-            let Some(&(ta, va)) = s.get(*c) else { continue };
+            let Some(&(ta, va)) = s.get(*c) else {
+                (vals[i], ages_s[i]) = (None, None);
+                continue;
+            };
             if ta > t + 1e-9 {
+                (vals[i], ages_s[i]) = (None, None);
                 continue;
             }
             let age = (t - ta).max(0.0);
             ages_s[i] = Some(age);
+            vals[i] = None;
             if age > self.stale_after_s[i] {
                 // A gap in the speed (a logger's link drop-out) is bridged, not read as a stop:
                 // speed is the one input the model cannot supply, and a zero would make the car
@@ -242,7 +254,7 @@ impl Ticks<'_> {
             };
             vals[i] = Some(v);
         }
-        Some((t, inputs_from_canonical(&vals)))
+        Some((t, inputs_from_canonical(vals)))
     }
 }
 
