@@ -77,6 +77,7 @@ const EXACT_POWERS_OF_TEN: [f64; 23] = [
 /// both exact in an `f64` within those bounds (k ≤ 18), so the one division rounds
 /// correctly, giving the same bits as `str::parse` (tested against it). A logger's CSV is
 /// nearly all such cells, and this is a few times quicker than the general parser on them.
+#[inline]
 fn parse_plain_decimal(s: &[u8], decimal_comma: bool) -> Option<f64> {
     let (neg, s) = match s.split_first() {
         Some((b'-', rest)) => (true, rest),
@@ -666,6 +667,25 @@ mod tests {
             for t in [x.to_string(), format!("{x:.6}"), format!("{:.3}", x / 1e300)] {
                 prop_assert_eq!(bits(parse_number(&t, comma)), bits(parse_number_general(&t, comma)), "{}", t);
             }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 2_000, .. ProptestConfig::default() })]
+
+        /// The sparse-sampling warning's count ("at least n − n/2 intervals above the
+        /// threshold") says what the median it replaced said, on random positive intervals
+        /// with many ties at the threshold.
+        #[test]
+        fn the_interval_count_is_the_median_test(
+            dts in proptest::collection::vec(prop_oneof![Just(2.4), Just(0.1), 0.01f64..6.0], 9..60),
+        ) {
+            let threshold = 0.8 * 3.0;
+            let mut sorted = dts.clone();
+            let mid = sorted.len() / 2;
+            let median = *sorted.select_nth_unstable_by(mid, f64::total_cmp).1;
+            let above = dts.iter().filter(|&&d| d > threshold).count();
+            prop_assert_eq!(above >= dts.len() - mid, median > threshold);
         }
     }
 

@@ -296,6 +296,7 @@ impl<R: Read> RowReader<R> {
     /// Eight bytes at a time: [`zero_bytes`] marks the bytes of a word equal to the delimiter,
     /// a quote or a carriage return, and each marked delimiter is a field's end; the last few
     /// bytes go one at a time. About a quarter of the instructions of a loop over bytes.
+    #[inline]
     fn split_line(&mut self, start: usize, stop: usize) -> Option<bool> {
         let d = self.delimiter;
         if d == b'\r' || d == b'\n' {
@@ -341,6 +342,7 @@ impl<R: Read> RowReader<R> {
 
     /// Checks the current row's text as UTF-8 (unless it is known to be ASCII) and trims its
     /// fields as `str::trim` does.
+    #[inline]
     fn check_and_trim(&mut self, ascii: bool) -> Result<(), String> {
         let bytes = if self.in_core {
             &self.core_out[self.text.clone()]

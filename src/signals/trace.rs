@@ -311,4 +311,41 @@ mod tests {
         assert!((ticks[120].ages_s[Channel::Coolant.index()].unwrap() - 12.0).abs() < 1e-6);
         assert!(ticks[0].ages_s[Channel::Oil.index()].is_none());
     }
+
+    /// `next_into` handed the same ages tick after tick (as the replay loop does) gives every
+    /// tick the iterator gives, though it writes only the active channels' slots: channels
+    /// that start late, go stale, come back and are held, and a speed gap that is bridged.
+    #[test]
+    fn next_into_on_one_record_is_the_iterator() {
+        let mut t = Trace::new("x");
+        for i in 0..200 {
+            let ts = i as f64 * 0.5;
+            if !(60..70).contains(&i) {
+                t.push(Channel::Speed, ts, (i % 37) as f64);
+            }
+            if i > 20 && !(100..150).contains(&i) {
+                t.push(Channel::Coolant, ts, 20.0 + 0.3 * i as f64);
+            }
+            if i % 9 == 0 {
+                t.push(Channel::Gear, ts, (i % 6) as f64);
+            }
+        }
+        t.push(Channel::Grade, 40.0, 2.0);
+        let want: Vec<Tick> = t.ticks(0.1, default_stale_after_s()).collect();
+        let mut ticks = t.ticks(0.1, default_stale_after_s());
+        let mut ages_s = [None; CHANNEL_COUNT];
+        let mut got = Vec::new();
+        while let Some((time_s, inputs)) = ticks.next_into(&mut ages_s) {
+            got.push(Tick {
+                time_s,
+                inputs,
+                ages_s,
+            });
+        }
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(&want) {
+            assert_eq!(g, w);
+        }
+        assert!(want.iter().any(|w| w.inputs.coolant_c.is_none() && w.time_s > 60.0));
+    }
 }
