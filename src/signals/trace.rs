@@ -346,6 +346,8 @@ mod tests {
         for (g, w) in got.iter().zip(&want) {
             assert_eq!(g, w);
         }
-        assert!(want.iter().any(|w| w.inputs.coolant_c.is_none() && w.time_s > 60.0));
+        assert!(want
+            .iter()
+            .any(|w| w.inputs.coolant_c.is_none() && w.time_s > 60.0));
     }
 }
