@@ -17,6 +17,68 @@ pub struct DrivelineConstants {
     inv_trans_span: f64,
     /// The economy line and ratio span of a CVT; `None` for a stepped gearbox.
     cvt: Option<CvtConstants>,
+    /// The hard-driving hold of the shift schedule; `None` without
+    /// `shift.hold_time_constant_s` (or for a CVT, which has no upshifts to hold).
+    hold: Option<HoldConstants>,
+}
+
+/// Constants of the hard-driving hold (see [`ShiftState::hold`]), derived once from the vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct HoldConstants {
+    /// Load fraction λ_h = P_max(n_up,light)/P_rated (-) above which the hold is set: the
+    /// demand the engine cannot meet at the light-load upshift speed.
+    from_load: f64,
+    /// 1/τ (1/s), the hold's decay rate.
+    inv_tau: f64,
+}
+
+impl HoldConstants {
+    /// The hold of `vehicle`, `None` where its file has no time constant or its box no steps.
+    ///
+    /// The threshold is a statement about the schedule itself, not a new number: the economy
+    /// (light-load) line takes the engine no higher than n_up,light, so a wheel power above the
+    /// full-load power there, P_max(n_up,light) = min(T_max·ω, P_rated·x·(2 − x)) with
+    /// x = n_up,light/n_rated (the full-load curve of [`crate::model::engine::max_power_w`]), is a
+    /// demand the economy schedule cannot serve: the driver is asking for power. For the 2018
+    /// Camry (250 N·m, 1,600 rpm) that is 41.9 kW, 28 % of its 151 kW; the D3 UDDS and HWFET
+    /// traces peak near 37 and 34 kW at the wheels, US06 near 69 kW. Wheel power is compared
+    /// with engine power (the gearbox losses left out), so the hold is set a little late.
+    fn of(vehicle: &Vehicle) -> Option<Self> {
+        let tau = vehicle.shift.hold_time_constant_s?;
+        if vehicle.driveline.kind == TransmissionKind::Cvt || tau.is_nan() || tau <= 0.0 {
+            return None;
+        }
+        let e = &vehicle.engine;
+        let rated_w = e.max_power_kw * 1000.0;
+        let n = vehicle.shift.upshift_rpm_light;
+        let x = (n / e.max_power_rpm).clamp(0.0, 1.2);
+        let full_w = (rated_w * x * (2.0 - x)).min(e.max_torque_nm * n * RAD_S_PER_RPM);
+        let from_load = full_w / rated_w;
+        from_load.is_finite().then_some(HoldConstants {
+            from_load: from_load.clamp(0.0, 1.0),
+            inv_tau: 1.0 / tau,
+        })
+    }
+
+    /// The hold after a step of `dt` s at load fraction `load` from hold `h` (-): 1 while the
+    /// demand is above the threshold, else h·e^(−dt/τ) (the exact solution of dh/dt = −h/τ over
+    /// the step, so the decay does not depend on the step length).
+    #[inline]
+    fn advance(&self, h: f64, load: f64, dt: f64) -> f64 {
+        if load > self.from_load {
+            1.0
+        } else if h > 0.0 {
+            let next = h * (-dt * self.inv_tau).exp();
+            // Below 0.1 % of the full-pedal shift the hold moves no threshold by a rpm.
+            if next < 1e-3 {
+                0.0
+            } else {
+                next
+            }
+        } else {
+            0.0
+        }
+    }
 }
 
 impl DrivelineConstants {
@@ -28,6 +90,7 @@ impl DrivelineConstants {
             inv_trans_span: 1.0 / (t.trans_hot_c - t.trans_cold_c),
             cvt: (vehicle.driveline.kind == TransmissionKind::Cvt)
                 .then(|| CvtConstants::new(vehicle)),
+            hold: HoldConstants::of(vehicle),
         }
     }
 }
@@ -147,6 +210,10 @@ pub struct ShiftState {
     pub gear: u8,
     /// Time since the last shift (s).
     pub since_shift_s: f64,
+    /// Hard-driving hold h (-), 0 to 1: the memory of a recent demand above the economy
+    /// schedule's reach, which moves the upshift line from its load λ toward the full-load line,
+    /// read at λ + h·(1 − λ) (see `shift.hold_time_constant_s`). Always 0 without the key.
+    pub hold: f64,
 }
 
 impl Default for ShiftState {
@@ -154,6 +221,7 @@ impl Default for ShiftState {
         ShiftState {
             gear: 1,
             since_shift_s: 0.0,
+            hold: 0.0,
         }
     }
 }
@@ -234,6 +302,10 @@ pub fn shift_at_colds<const N: usize>(
     let next = ShiftState {
         gear: state.gear.clamp(1, n),
         since_shift_s: state.since_shift_s + dt,
+        hold: match &k.hold {
+            Some(h) => h.advance(state.hold, load, dt),
+            None => state.hold,
+        },
     };
     if k.cvt.is_some() {
         // A CVT has no steps: "gear" 1 is drive, the ratio is set by `input_speed_rad_s`.
@@ -251,6 +323,7 @@ pub fn shift_at_colds<const N: usize>(
             ShiftState {
                 gear: g,
                 since_shift_s: 0.0,
+                ..s
             }
         }
     })
@@ -273,6 +346,7 @@ fn shift_stepped<const N: usize>(
             ShiftState {
                 gear: 1,
                 since_shift_s: 0.0,
+                ..next
             }
         } else {
             next
@@ -291,6 +365,7 @@ fn shift_stepped<const N: usize>(
         return [ShiftState {
             gear: g,
             since_shift_s: 0.0,
+            ..next
         }; N];
     }
     let may_upshift = next.since_shift_s >= vehicle.shift.min_dwell_s
@@ -298,12 +373,20 @@ fn shift_stepped<const N: usize>(
         && rpm(next.gear + 1) > dn * 1.1
         && (vehicle.driveline.kind != TransmissionKind::Manual
             || speed_mps >= manual_upshift_speed_mps(next.gear));
+    // The hold reads the upshift line nearer the full-load one, λ_up = λ + h·(1 − λ); without
+    // a hold (h = 0 always) λ_up is λ itself.
+    let load_up = if next.hold > 0.0 {
+        load + next.hold * (1.0 - load.clamp(0.0, 1.0))
+    } else {
+        load
+    };
     colds.map(|cold| {
-        let (up, _) = shift_thresholds_rpm(&vehicle.shift, load, cold);
+        let (up, _) = shift_thresholds_rpm(&vehicle.shift, load_up, cold);
         if may_upshift && rpm_now > up {
             ShiftState {
                 gear: next.gear + 1,
                 since_shift_s: 0.0,
+                ..next
             }
         } else {
             next

@@ -214,6 +214,14 @@ pub struct ShiftSchedule {
     pub min_dwell_s: f64,
     /// Fractional rise of the upshift and lock-up thresholds with fully cold oil (-).
     pub cold_delay: f64,
+    /// Time constant τ of the hard-driving hold (s): after the driver asks for more wheel
+    /// power than the engine can give at the light-load upshift speed, P_wheel >
+    /// P_max(n_up,light), the upshift line is read at load λ + h·(1 − λ) with a hold state h
+    /// set to 1 and decaying as dh/dt = −h/τ once the demand falls back (the shift memory of
+    /// adaptive automatics such as Toyota's AI-SHIFT; see [`crate::model::driveline`]).
+    /// Left out (or `None`): no hold, the schedule depends on the present step alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hold_time_constant_s: Option<f64>,
 }
 
 /// Gearbox plus transaxle mechanical efficiency, linear in input speed, torque, gear and oil

@@ -170,6 +170,15 @@ impl Vehicle {
         }
         non_negative("shift.min_dwell_s", s.min_dwell_s)?;
         non_negative("shift.cold_delay", s.cold_delay)?;
+        if let Some(tau) = s.hold_time_constant_s {
+            if !(tau.is_finite() && tau > 0.0 && tau <= 3600.0) {
+                return Err(err(
+                    "shift.hold_time_constant_s",
+                    tau,
+                    "must be a time constant in (0, 3600] s",
+                ));
+            }
+        }
         let g = &self.gearbox;
         for (k, v) in [
             ("gearbox.c0", g.c0),

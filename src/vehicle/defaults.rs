@@ -371,6 +371,21 @@ pub fn complete(facts: &Facts) -> Result<(Vehicle, Provenance), CompleteError> {
         spark_engine_by_technology(facts, &mut v, &mut p);
     }
     v.shift.downshift_rpm_full = v.shift.downshift_rpm_full.min(0.6 * rated_rpm);
+    // A stepped automatic whose source says it is one gets the hard-driving hold of adaptive
+    // shift logic (Toyota's AI-SHIFT, the adaptive schedules of other makers): after a demand
+    // above what the engine gives at the light-load upshift speed, upshifts wait nearer the
+    // full-load line and come back with a time constant. A source that does not name the
+    // gearbox (FASTSim's files, whose vehicles have no such logic) keeps the memoryless
+    // schedule.
+    if tkind == TransmissionKind::Automatic && facts.transmission.is_some() {
+        v.shift.hold_time_constant_s = Some(HOLD_TIME_CONSTANT_S);
+        p.set(
+            "shift.hold_time_constant_s",
+            format!(
+                "estimate: a hold lasting about one full-pedal acceleration ({HOLD_TIME_CONSTANT_S} s), as adaptive automatics (Toyota's AI-SHIFT) keep a lower gear after hard pedal use"
+            ),
+        );
+    }
     v.accessories.alternator_w = take(
         &mut p,
         "accessories.alternator_w",
@@ -384,6 +399,15 @@ pub fn complete(facts: &Facts) -> Result<(Vehicle, Provenance), CompleteError> {
     );
     Ok((v, p))
 }
+
+/// Time constant of the hard-driving hold of a stepped automatic's shift schedule (s), see
+/// `shift.hold_time_constant_s`. Estimate from the length of the manoeuvre the hold serves: a
+/// full-pedal acceleration of a passenger car from rest to 100 km/h takes about 6 to 10 s
+/// (the 2018 Camry 2.5 L about 8 s), and a hold that outlasts it by much would keep a
+/// low gear into the cruise that follows, one that lasts much less would let the box upshift
+/// between the tip-ins of one manoeuvre. Not fitted: the same value was put in the D3 Camry's
+/// file before it was measured (README, "Engine side").
+pub const HOLD_TIME_CONSTANT_S: f64 = 10.0;
 
 /// Vehicle speed from which a CVT's converter is locked (km/h). Estimate.
 pub const CVT_LOCKUP_KPH: f64 = 20.0;
