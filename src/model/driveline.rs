@@ -426,3 +426,101 @@ pub fn locked_up(vehicle: &Vehicle, gear: u8, speed_mps: f64, cold: f64) -> bool
     (gear >= tc.lockup_min_gear || vehicle.driveline.kind == TransmissionKind::Cvt)
         && speed_mps > tc.lockup_speed_kph / 3.6 * (1.0 + vehicle.shift.cold_delay * cold)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The D3 Camry with the efficiency map, whose file sets the hold (τ = 10 s).
+    fn camry_with_hold() -> Vehicle {
+        Vehicle::from_toml(
+            include_str!("../../config/vehicles/toyota-camry-2018-map.toml"),
+            "camry-map",
+        )
+        .unwrap()
+    }
+
+    /// Runs the schedule for `secs` at constant speed and load in steps of `dt`.
+    fn run(
+        v: &Vehicle,
+        mut s: ShiftState,
+        speed_mps: f64,
+        load: f64,
+        secs: f64,
+        dt: f64,
+    ) -> ShiftState {
+        let k = DrivelineConstants::new(v);
+        let steps = (secs / dt).round() as usize;
+        for _ in 0..steps {
+            s = shift(v, &k, s, speed_mps, load, 0.0, dt);
+        }
+        s
+    }
+
+    /// The threshold is the full-load power at the light-load upshift speed over rated power:
+    /// for the Camry min(250 N·m · 1,600 rpm · π/30, 151 kW · x(2 − x)) = 41.9 kW, 27.7 %.
+    #[test]
+    fn hold_threshold_is_the_full_load_power_at_the_light_upshift_speed() {
+        let v = camry_with_hold();
+        let h = HoldConstants::of(&v).unwrap();
+        let expected = 250.0 * 1600.0 * RAD_S_PER_RPM / 151_000.0;
+        assert!((h.from_load - expected).abs() < 1e-12, "{}", h.from_load);
+        assert!((h.inv_tau - 0.1).abs() < 1e-12);
+    }
+
+    /// The hold is 1 while the demand is above the threshold, then decays as e^(−t/τ) whatever
+    /// the step length, and is 0 for ever without the key.
+    #[test]
+    fn hold_decays_with_its_time_constant_and_is_off_without_the_key() {
+        let v = camry_with_hold();
+        let start = ShiftState::default();
+        let set = run(&v, start, 15.0, 0.5, 1.0, 0.1);
+        assert_eq!(set.hold, 1.0);
+        let fine = run(&v, set, 15.0, 0.05, 5.0, 0.1);
+        let coarse = run(&v, set, 15.0, 0.05, 5.0, 1.0);
+        assert!((fine.hold - (-0.5f64).exp()).abs() < 1e-9, "{}", fine.hold);
+        assert!((fine.hold - coarse.hold).abs() < 1e-9);
+        // Long after, it is exactly zero (no residue moves a threshold).
+        assert_eq!(run(&v, set, 15.0, 0.05, 120.0, 0.1).hold, 0.0);
+        let mut off = v.clone();
+        off.shift.hold_time_constant_s = None;
+        assert_eq!(run(&off, start, 15.0, 0.9, 5.0, 0.1).hold, 0.0);
+        // A demand below the threshold never sets it.
+        assert_eq!(run(&v, start, 15.0, 0.2, 5.0, 0.1).hold, 0.0);
+    }
+
+    /// After a hard demand the box holds a lower gear at a light cruise, and upshifts once the
+    /// hold has decayed; without the key it upshifts at once. 50 km/h at 5 % of rated power:
+    /// the light-load line is 1,820 rpm, which third gear (2,290 rpm) is above.
+    #[test]
+    fn a_hold_delays_the_light_load_upshift_until_it_decays() {
+        let v = camry_with_hold();
+        let mut off = v.clone();
+        off.shift.hold_time_constant_s = None;
+        let start = ShiftState {
+            gear: 3,
+            since_shift_s: 5.0,
+            hold: 0.0,
+        };
+        let speed = 50.0 / 3.6;
+        let k = DrivelineConstants::new(&v);
+        let hard = shift(&v, &k, start, speed, 0.5, 0.0, 0.1);
+        assert_eq!(hard.hold, 1.0);
+        // Without the key: the light cruise upshifts out of third within the dwell.
+        let free = run(&off, start, speed, 0.05, 2.0, 0.1);
+        assert!(free.gear > 3, "{free:?}");
+        // With the hold: still in third two seconds later, out of it after a few τ.
+        let held = run(&v, hard, speed, 0.05, 2.0, 0.1);
+        assert_eq!(held.gear, 3, "{held:?}");
+        let later = run(&v, hard, speed, 0.05, 40.0, 0.1);
+        assert!(later.gear > 3, "{later:?}");
+    }
+
+    /// A CVT has no upshifts to hold: the key is ignored there.
+    #[test]
+    fn a_cvt_has_no_hold() {
+        let mut v = camry_with_hold();
+        v.driveline.kind = TransmissionKind::Cvt;
+        assert!(HoldConstants::of(&v).is_none());
+    }
+}

@@ -600,6 +600,33 @@ mod tests {
         }
     }
 
+    /// A stepped automatic named by its source gets the hard-driving hold; one the source does
+    /// not name (a FASTSim file: no gearbox, the automatic is this module's own default), a
+    /// CVT, a manual and a dual-clutch box do not.
+    #[test]
+    fn the_hold_is_set_for_a_named_stepped_automatic_only() {
+        let with = |kind: Option<TransmissionKind>| {
+            let f = Facts {
+                transmission: kind.map(|k| Sourced::new(k, "test")),
+                ..facts(8, false)
+            };
+            let (v, p) = complete(&f).unwrap();
+            (v.shift.hold_time_constant_s, p.get("shift.hold_time_constant_s").is_some())
+        };
+        assert_eq!(
+            with(Some(TransmissionKind::Automatic)),
+            (Some(HOLD_TIME_CONSTANT_S), true)
+        );
+        assert_eq!(with(None), (None, false));
+        for k in [
+            TransmissionKind::Cvt,
+            TransmissionKind::Manual,
+            TransmissionKind::DualClutch,
+        ] {
+            assert_eq!(with(Some(k)), (None, false), "{k:?}");
+        }
+    }
+
     /// The light-load upshift is 1.1 × the light-load downshift × the largest gear step, so
     /// that after the upshift the engine stays 10 % above the downshift speed; more gears,
     /// smaller steps, earlier upshifts.

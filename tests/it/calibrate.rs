@@ -561,12 +561,15 @@ fn fuel_in_cubic_centimetres_per_second_read_as_grams_per_second_is_refused() {
 
 /// The same three D3 tests with the Camry whose indicated efficiency is a map (FASTSim's
 /// spark-ignition curve as its shape) and with full-load enrichment (estimates, not fitted):
-/// `config/vehicles/toyota-camry-2018-map.toml`. The load dependence the Willans line lacks
-/// brings leave-one-out down and keeps every fold's fit off its bounds.
+/// `config/vehicles/toyota-camry-2018-map.toml`, with the shift schedule's hard-driving hold
+/// (`shift.hold_time_constant_s` = 10 s, an estimate put in the file before it was measured).
+/// The load dependence the Willans line lacks and the gear a hard-driven automatic holds bring
+/// leave-one-out down and keep every fold's fit off its bounds.
 ///
-/// Measured on this machine: calibrated +0.13 %, +0.74 %, −3.38 % (RMS 2.00 %); leave-one-out
-/// +2.43 %, +1.52 %, −9.10 % (RMS 5.51 %, from 7.26 % with the Willans line; the issue's
-/// target of 4 % is not reached: US06 is still under-predicted when fitted on UDDS and HWFET).
+/// Measured on this machine: calibrated −0.43 %, −0.50 %, −1.20 % (RMS 0.79 %); leave-one-out
+/// −2.52 %, −0.89 %, −3.70 % (RMS 2.64 %, from 5.51 % without the hold and 7.26 % with the
+/// Willans line): the target of 4 % is met, its goal of 2.4 % not quite. The bounds
+/// asserted are the (in sample 2.4 %, leave-one-out 4 %), not the figures.
 #[test]
 fn d3_camry_with_an_efficiency_map_does_better_out_of_sample() {
     let js = tmp("d3-map.json");
@@ -579,7 +582,7 @@ fn d3_camry_with_an_efficiency_map_does_better_out_of_sample() {
     assert!(rms <= 2.4, "in-sample RMS {rms} %");
     let loo = &r["leave_one_out"];
     let loo_rms = loo["rms_fuel_error_pct"].as_f64().unwrap();
-    assert!(loo_rms < 6.0, "leave-one-out RMS {loo_rms} %");
+    assert!(loo_rms <= 4.0, "leave-one-out RMS {loo_rms} %");
     // No fold's own fit would be refused (a parameter at its bound among them).
     assert!(
         !text.contains("would be refused"),
