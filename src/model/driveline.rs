@@ -69,7 +69,8 @@ impl HoldConstants {
             1.0
         } else if h > 0.0 {
             let next = h * (-dt * self.inv_tau).exp();
-            // Below 0.1 % of the full-pedal shift the hold moves no threshold by a rpm.
+            // Below 10⁻³ the hold moves the upshift line by under 0.1 % of its span (a few
+            // rpm): end it, so that a calm trip returns to exactly the memoryless schedule.
             if next < 1e-3 {
                 0.0
             } else {
