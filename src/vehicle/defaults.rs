@@ -611,7 +611,10 @@ mod tests {
                 ..facts(8, false)
             };
             let (v, p) = complete(&f).unwrap();
-            (v.shift.hold_time_constant_s, p.get("shift.hold_time_constant_s").is_some())
+            (
+                v.shift.hold_time_constant_s,
+                p.get("shift.hold_time_constant_s").is_some(),
+            )
         };
         assert_eq!(
             with(Some(TransmissionKind::Automatic)),
