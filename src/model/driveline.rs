@@ -17,6 +17,69 @@ pub struct DrivelineConstants {
     inv_trans_span: f64,
     /// The economy line and ratio span of a CVT; `None` for a stepped gearbox.
     cvt: Option<CvtConstants>,
+    /// The hard-driving hold of the shift schedule; `None` without
+    /// `shift.hold_time_constant_s` (or for a CVT, which has no upshifts to hold).
+    hold: Option<HoldConstants>,
+}
+
+/// Constants of the hard-driving hold (see [`ShiftState::hold`]), derived once from the vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct HoldConstants {
+    /// Load fraction λ_h = P_max(n_up,light)/P_rated (-) above which the hold is set: the
+    /// demand the engine cannot meet at the light-load upshift speed.
+    from_load: f64,
+    /// 1/τ (1/s), the hold's decay rate.
+    inv_tau: f64,
+}
+
+impl HoldConstants {
+    /// The hold of `vehicle`, `None` where its file has no time constant or its box no steps.
+    ///
+    /// The threshold is a statement about the schedule itself, not a new number: the economy
+    /// (light-load) line takes the engine no higher than n_up,light, so a wheel power above the
+    /// full-load power there, P_max(n_up,light) = min(T_max·ω, P_rated·x·(2 − x)) with
+    /// x = n_up,light/n_rated (the full-load curve of [`crate::model::engine::max_power_w`]), is a
+    /// demand the economy schedule cannot serve: the driver is asking for power. For the 2018
+    /// Camry (250 N·m, 1,600 rpm) that is 41.9 kW, 28 % of its 151 kW; the D3 UDDS and HWFET
+    /// traces peak near 37 and 34 kW at the wheels, US06 near 69 kW. Wheel power is compared
+    /// with engine power (the gearbox losses left out), so the hold is set a little late.
+    fn of(vehicle: &Vehicle) -> Option<Self> {
+        let tau = vehicle.shift.hold_time_constant_s?;
+        if vehicle.driveline.kind == TransmissionKind::Cvt || tau.is_nan() || tau <= 0.0 {
+            return None;
+        }
+        let e = &vehicle.engine;
+        let rated_w = e.max_power_kw * 1000.0;
+        let n = vehicle.shift.upshift_rpm_light;
+        let x = (n / e.max_power_rpm).clamp(0.0, 1.2);
+        let full_w = (rated_w * x * (2.0 - x)).min(e.max_torque_nm * n * RAD_S_PER_RPM);
+        let from_load = full_w / rated_w;
+        from_load.is_finite().then_some(HoldConstants {
+            from_load: from_load.clamp(0.0, 1.0),
+            inv_tau: 1.0 / tau,
+        })
+    }
+
+    /// The hold after a step of `dt` s at load fraction `load` from hold `h` (-): 1 while the
+    /// demand is above the threshold, else h·e^(−dt/τ) (the exact solution of dh/dt = −h/τ over
+    /// the step, so the decay does not depend on the step length).
+    #[inline]
+    fn advance(&self, h: f64, load: f64, dt: f64) -> f64 {
+        if load > self.from_load {
+            1.0
+        } else if h > 0.0 {
+            let next = h * (-dt * self.inv_tau).exp();
+            // Below 10⁻³ the hold moves the upshift line by under 0.1 % of its span (a few
+            // rpm): end it, so that a calm trip returns to exactly the memoryless schedule.
+            if next < 1e-3 {
+                0.0
+            } else {
+                next
+            }
+        } else {
+            0.0
+        }
+    }
 }
 
 impl DrivelineConstants {
@@ -28,6 +91,7 @@ impl DrivelineConstants {
             inv_trans_span: 1.0 / (t.trans_hot_c - t.trans_cold_c),
             cvt: (vehicle.driveline.kind == TransmissionKind::Cvt)
                 .then(|| CvtConstants::new(vehicle)),
+            hold: HoldConstants::of(vehicle),
         }
     }
 }
@@ -147,6 +211,10 @@ pub struct ShiftState {
     pub gear: u8,
     /// Time since the last shift (s).
     pub since_shift_s: f64,
+    /// Hard-driving hold h (-), 0 to 1: the memory of a recent demand above the economy
+    /// schedule's reach, which moves the upshift line from its load λ toward the full-load line,
+    /// read at λ + h·(1 − λ) (see `shift.hold_time_constant_s`). Always 0 without the key.
+    pub hold: f64,
 }
 
 impl Default for ShiftState {
@@ -154,6 +222,7 @@ impl Default for ShiftState {
         ShiftState {
             gear: 1,
             since_shift_s: 0.0,
+            hold: 0.0,
         }
     }
 }
@@ -234,6 +303,10 @@ pub fn shift_at_colds<const N: usize>(
     let next = ShiftState {
         gear: state.gear.clamp(1, n),
         since_shift_s: state.since_shift_s + dt,
+        hold: match &k.hold {
+            Some(h) => h.advance(state.hold, load, dt),
+            None => state.hold,
+        },
     };
     if k.cvt.is_some() {
         // A CVT has no steps: "gear" 1 is drive, the ratio is set by `input_speed_rad_s`.
@@ -251,6 +324,7 @@ pub fn shift_at_colds<const N: usize>(
             ShiftState {
                 gear: g,
                 since_shift_s: 0.0,
+                ..s
             }
         }
     })
@@ -273,6 +347,7 @@ fn shift_stepped<const N: usize>(
             ShiftState {
                 gear: 1,
                 since_shift_s: 0.0,
+                ..next
             }
         } else {
             next
@@ -291,6 +366,7 @@ fn shift_stepped<const N: usize>(
         return [ShiftState {
             gear: g,
             since_shift_s: 0.0,
+            ..next
         }; N];
     }
     let may_upshift = next.since_shift_s >= vehicle.shift.min_dwell_s
@@ -298,12 +374,20 @@ fn shift_stepped<const N: usize>(
         && rpm(next.gear + 1) > dn * 1.1
         && (vehicle.driveline.kind != TransmissionKind::Manual
             || speed_mps >= manual_upshift_speed_mps(next.gear));
+    // The hold reads the upshift line nearer the full-load one, λ_up = λ + h·(1 − λ); without
+    // a hold (h = 0 always) λ_up is λ itself.
+    let load_up = if next.hold > 0.0 {
+        load + next.hold * (1.0 - load.clamp(0.0, 1.0))
+    } else {
+        load
+    };
     colds.map(|cold| {
-        let (up, _) = shift_thresholds_rpm(&vehicle.shift, load, cold);
+        let (up, _) = shift_thresholds_rpm(&vehicle.shift, load_up, cold);
         if may_upshift && rpm_now > up {
             ShiftState {
                 gear: next.gear + 1,
                 since_shift_s: 0.0,
+                ..next
             }
         } else {
             next
@@ -342,4 +426,102 @@ pub fn locked_up(vehicle: &Vehicle, gear: u8, speed_mps: f64, cold: f64) -> bool
     };
     (gear >= tc.lockup_min_gear || vehicle.driveline.kind == TransmissionKind::Cvt)
         && speed_mps > tc.lockup_speed_kph / 3.6 * (1.0 + vehicle.shift.cold_delay * cold)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The D3 Camry with the efficiency map, whose file sets the hold (τ = 10 s).
+    fn camry_with_hold() -> Vehicle {
+        Vehicle::from_toml(
+            include_str!("../../config/vehicles/toyota-camry-2018-map.toml"),
+            "camry-map",
+        )
+        .unwrap()
+    }
+
+    /// Runs the schedule for `secs` at constant speed and load in steps of `dt`.
+    fn run(
+        v: &Vehicle,
+        mut s: ShiftState,
+        speed_mps: f64,
+        load: f64,
+        secs: f64,
+        dt: f64,
+    ) -> ShiftState {
+        let k = DrivelineConstants::new(v);
+        let steps = (secs / dt).round() as usize;
+        for _ in 0..steps {
+            s = shift(v, &k, s, speed_mps, load, 0.0, dt);
+        }
+        s
+    }
+
+    /// The threshold is the full-load power at the light-load upshift speed over rated power:
+    /// for the Camry min(250 N·m · 1,600 rpm · π/30, 151 kW · x(2 − x)) = 41.9 kW, 27.7 %.
+    #[test]
+    fn hold_threshold_is_the_full_load_power_at_the_light_upshift_speed() {
+        let v = camry_with_hold();
+        let h = HoldConstants::of(&v).unwrap();
+        let expected = 250.0 * 1600.0 * RAD_S_PER_RPM / 151_000.0;
+        assert!((h.from_load - expected).abs() < 1e-12, "{}", h.from_load);
+        assert!((h.inv_tau - 0.1).abs() < 1e-12);
+    }
+
+    /// The hold is 1 while the demand is above the threshold, then decays as e^(−t/τ) whatever
+    /// the step length, and is 0 for ever without the key.
+    #[test]
+    fn hold_decays_with_its_time_constant_and_is_off_without_the_key() {
+        let v = camry_with_hold();
+        let start = ShiftState::default();
+        let set = run(&v, start, 15.0, 0.5, 1.0, 0.1);
+        assert_eq!(set.hold, 1.0);
+        let fine = run(&v, set, 15.0, 0.05, 5.0, 0.1);
+        let coarse = run(&v, set, 15.0, 0.05, 5.0, 1.0);
+        assert!((fine.hold - (-0.5f64).exp()).abs() < 1e-9, "{}", fine.hold);
+        assert!((fine.hold - coarse.hold).abs() < 1e-9);
+        // Long after, it is exactly zero (no residue moves a threshold).
+        assert_eq!(run(&v, set, 15.0, 0.05, 120.0, 0.1).hold, 0.0);
+        let mut off = v.clone();
+        off.shift.hold_time_constant_s = None;
+        assert_eq!(run(&off, start, 15.0, 0.9, 5.0, 0.1).hold, 0.0);
+        // A demand below the threshold never sets it.
+        assert_eq!(run(&v, start, 15.0, 0.2, 5.0, 0.1).hold, 0.0);
+    }
+
+    /// After a hard demand the box holds a lower gear at a light cruise, and upshifts once the
+    /// hold has decayed; without the key it upshifts at once. 50 km/h at 5 % of rated power:
+    /// the light-load line is 1,820 rpm, which third gear (2,290 rpm) is above.
+    #[test]
+    fn a_hold_delays_the_light_load_upshift_until_it_decays() {
+        let v = camry_with_hold();
+        let mut off = v.clone();
+        off.shift.hold_time_constant_s = None;
+        let start = ShiftState {
+            gear: 3,
+            since_shift_s: 5.0,
+            hold: 0.0,
+        };
+        let speed = 50.0 / 3.6;
+        let k = DrivelineConstants::new(&v);
+        let hard = shift(&v, &k, start, speed, 0.5, 0.0, 0.1);
+        assert_eq!(hard.hold, 1.0);
+        // Without the key: the light cruise upshifts out of third within the dwell.
+        let free = run(&off, start, speed, 0.05, 2.0, 0.1);
+        assert!(free.gear > 3, "{free:?}");
+        // With the hold: still in third two seconds later, out of it after a few τ.
+        let held = run(&v, hard, speed, 0.05, 2.0, 0.1);
+        assert_eq!(held.gear, 3, "{held:?}");
+        let later = run(&v, hard, speed, 0.05, 40.0, 0.1);
+        assert!(later.gear > 3, "{later:?}");
+    }
+
+    /// A CVT has no upshifts to hold: the key is ignored there.
+    #[test]
+    fn a_cvt_has_no_hold() {
+        let mut v = camry_with_hold();
+        v.driveline.kind = TransmissionKind::Cvt;
+        assert!(HoldConstants::of(&v).is_none());
+    }
 }
