@@ -31,6 +31,7 @@ use thiserror::Error;
 
 use super::frame::FrameError;
 
+mod fast;
 mod parse;
 mod reader;
 #[cfg(test)]

@@ -239,7 +239,7 @@ fn parse_timestamp(cur: &mut Cursor<'_>) -> Result<u64, CandumpErrorKind> {
 
 /// Each byte's value as a hex digit, or 0xFF: one load per digit instead of three ranges
 /// (the digits of a frame's data are most of a candump line).
-const HEX: [u8; 256] = {
+pub(super) const HEX: [u8; 256] = {
     let mut t = [0xFFu8; 256];
     let mut i = 0;
     while i < 10 {

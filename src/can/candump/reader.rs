@@ -5,6 +5,7 @@ use std::io::{self, BufRead};
 
 use crate::can::frame::{InterfaceId, LogRecord};
 
+use super::fast::{self, QuickName, QUICK_NAMES};
 use super::parse::{parse_line_bytes, trim};
 use super::{CandumpError, CandumpErrorKind, MAX_INTERFACES, MAX_LINE_LEN};
 
@@ -49,6 +50,21 @@ impl<R: BufRead> LineReader<R> {
     /// The next line without its `\n` (a `\r` before it is kept), with its number; `None` at
     /// the end of the input or after a read error.
     pub fn next_line(&mut self) -> Option<Result<(u64, &[u8]), CandumpError>> {
+        match self.next_with(|_, _| None::<(usize, std::convert::Infallible)>)? {
+            Next::Line(l) => Some(l),
+            Next::Fast(never) => match never {},
+        }
+    }
+
+    /// The next line as [`LineReader::next_line`] gives it, unless `fast` makes something of
+    /// the bytes at the start of the reader's buffer first: given them and the length limit,
+    /// it returns the bytes its line takes with the newline (at most the limit plus one) and
+    /// what it read, and the line counts as read. `fast` sees the buffer once per call, before
+    /// the newline is searched for, so a line it reads is scanned once.
+    pub(super) fn next_with<T>(
+        &mut self,
+        fast: impl FnOnce(&[u8], usize) -> Option<(usize, T)>,
+    ) -> Option<Next<'_, T>> {
         if self.done {
             return None;
         }
@@ -56,12 +72,19 @@ impl<R: BufRead> LineReader<R> {
         // A whole line in the reader's buffer: handed out in place. (A second `fill_buf`
         // returns the same bytes without reading, and keeps the borrow checker content.)
         let whole = match self.inner.fill_buf() {
-            Ok(available) => memchr::memchr(b'\n', available).filter(|&p| p <= self.max_len),
+            Ok(available) => {
+                if let Some((used, t)) = fast(available, self.max_len) {
+                    self.pending = used;
+                    self.line_no += 1;
+                    return Some(Next::Fast(t));
+                }
+                memchr::memchr(b'\n', available).filter(|&p| p <= self.max_len)
+            }
             Err(_) => None,
         };
         if let Some(p) = whole {
             self.line_no += 1;
-            return Some(match self.inner.fill_buf() {
+            return Some(Next::Line(match self.inner.fill_buf() {
                 Ok(available) => {
                     self.pending = p + 1;
                     Ok((self.line_no, &available[..p]))
@@ -73,7 +96,7 @@ impl<R: BufRead> LineReader<R> {
                         kind: CandumpErrorKind::Io(e),
                     })
                 }
-            });
+            }));
         }
         self.buf.clear();
         let mut too_long = false;
@@ -85,10 +108,10 @@ impl<R: BufRead> LineReader<R> {
                 Err(e) => {
                     self.done = true;
                     self.line_no += 1;
-                    return Some(Err(CandumpError {
+                    return Some(Next::Line(Err(CandumpError {
                         line: self.line_no,
                         kind: CandumpErrorKind::Io(e),
-                    }));
+                    })));
                 }
             };
             if available.is_empty() {
@@ -117,15 +140,23 @@ impl<R: BufRead> LineReader<R> {
             }
         }
         self.line_no += 1;
-        if too_long {
-            Some(Err(CandumpError {
+        Some(Next::Line(if too_long {
+            Err(CandumpError {
                 line: self.line_no,
                 kind: CandumpErrorKind::LineTooLong { max: self.max_len },
-            }))
+            })
         } else {
-            Some(Ok((self.line_no, &self.buf)))
-        }
+            Ok((self.line_no, &self.buf))
+        }))
     }
+}
+
+/// What [`LineReader::next_with`] found: a record its fast reader made, or the line.
+pub(super) enum Next<'a, T> {
+    /// What the fast reader made of the line.
+    Fast(T),
+    /// The line (number and bytes), or why there is none.
+    Line(Result<(u64, &'a [u8]), CandumpError>),
 }
 
 /// Iterator over the records of a candump log: one `Result` per non-blank line, so that a bad
@@ -134,6 +165,8 @@ pub struct CandumpReader<R> {
     /// The bounded lines under the records (the tests look at its buffer).
     pub(super) lines: LineReader<R>,
     interfaces: Vec<String>,
+    /// The first [`QUICK_NAMES`] short interface names in the fast reader's form.
+    quick: Vec<QuickName>,
 }
 
 impl<R: BufRead> CandumpReader<R> {
@@ -147,6 +180,7 @@ impl<R: BufRead> CandumpReader<R> {
         Self {
             lines: LineReader::with_max_len(inner, max_len),
             interfaces: Vec::new(),
+            quick: Vec::new(),
         }
     }
 
@@ -165,12 +199,19 @@ impl<R: BufRead> CandumpReader<R> {
         self.lines.line_number()
     }
 
-    /// Reads the next record; `None` at the end of the input.
+    /// Reads the next record; `None` at the end of the input. A line of the common shape on
+    /// an interface seen before is read in one pass from the buffer ([`fast::record`]);
+    /// every other line by the general parser, which names what is wrong with it.
     pub fn read_record(&mut self) -> Option<Result<LogRecord, CandumpError>> {
         loop {
-            let (line_no, line) = match self.lines.next_line()? {
-                Ok(l) => l,
-                Err(e) => return Some(Err(e)),
+            let quick = &self.quick;
+            let next = self
+                .lines
+                .next_with(|buf, max_len| fast::record(buf, max_len, quick))?;
+            let (line_no, line) = match next {
+                Next::Fast(rec) => return Some(Ok(rec)),
+                Next::Line(Ok(l)) => l,
+                Next::Line(Err(e)) => return Some(Err(e)),
             };
             if trim(line).is_empty() {
                 continue;
@@ -185,7 +226,13 @@ impl<R: BufRead> CandumpReader<R> {
                 }
             };
             let interface = match intern(&mut self.interfaces, parsed.interface) {
-                Some(id) => id,
+                Some(id) => {
+                    let known = self.quick.iter().any(|q| q.id() == id);
+                    if !known && self.quick.len() < QUICK_NAMES {
+                        self.quick.extend(QuickName::new(parsed.interface, id));
+                    }
+                    id
+                }
                 None => {
                     return Some(Err(CandumpError {
                         line: line_no,
