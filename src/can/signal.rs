@@ -361,14 +361,15 @@ impl SignalDef {
         if self.factor == 1.0 && self.offset == 0.0 {
             return raw.as_f64();
         }
+        // The exact integer in 64 bits where the raw value, the factor, the offset and each
+        // step fit (every signal of the shipped DBCs): the same integer as in 128 bits, and an
+        // integer's conversion to f64 rounds its value to nearest whatever its type, so the
+        // same double, without the 128-bit multiply and the library call that converts it.
+        if let Some(x) = self.exact_integer_i64(raw) {
+            return x as f64;
+        }
         if let Some(exact) = self.exact_integer(raw) {
-            // An integer's conversion to f64 rounds its value to nearest whatever its type, so
-            // through i64 where it fits (one instruction) is the same double as from i128 (a
-            // library call).
-            return match i64::try_from(exact) {
-                Ok(x) => x as f64,
-                Err(_) => exact as f64,
-            };
+            return exact as f64;
         }
         raw.as_f64() * self.factor + self.offset
     }
@@ -381,6 +382,21 @@ impl SignalDef {
         let r = match raw {
             RawValue::Unsigned(v) => i128::from(v),
             RawValue::Signed(v) => i128::from(v),
+            RawValue::Float(_) => return None,
+        };
+        r.checked_mul(f)?.checked_add(o)
+    }
+
+    /// [`SignalDef::exact_integer`] where every number and step fits in `i64`; `None` both
+    /// where there is no exact integer and where 64 bits do not hold it (then the 128-bit
+    /// form decides).
+    #[inline]
+    fn exact_integer_i64(&self, raw: RawValue) -> Option<i64> {
+        let (f, o) = self.int_scaling?;
+        let (f, o) = (i64::try_from(f).ok()?, i64::try_from(o).ok()?);
+        let r = match raw {
+            RawValue::Unsigned(v) => i64::try_from(v).ok()?,
+            RawValue::Signed(v) => v,
             RawValue::Float(_) => return None,
         };
         r.checked_mul(f)?.checked_add(o)

@@ -47,7 +47,7 @@ const fn digit_bytes(v: u64) -> u64 {
 /// `None` unless all eight bytes are hex digits (either case). The candump parser's data bytes,
 /// four at a time: each byte's range is tested without a borrow across bytes, a digit's value
 /// is its low nibble (plus 9 for a letter), and the nibbles are packed by shifts.
-#[inline]
+#[inline(always)]
 pub(crate) const fn hex8(w: u64) -> Option<u32> {
     if w & splat(0x80) != 0 {
         return None;
@@ -71,7 +71,7 @@ pub(crate) const fn hex8(w: u64) -> Option<u32> {
 /// 99,999,999); `None` unless all eight are digits. Pairs, then fours, then the eight are
 /// combined by one multiply each (every lane stays below its width, so no carry between
 /// lanes): the candump time stamp's seconds and microseconds.
-#[inline]
+#[inline(always)]
 pub(crate) const fn decimal8(w: u64) -> Option<u64> {
     if w & splat(0x80) != 0 || digit_bytes(w) != splat(0x80) {
         return None;

@@ -2,7 +2,7 @@
 //! and overlong lines, I/O errors.
 
 use super::*;
-use crate::can::frame::{CanFrame, Direction};
+use crate::can::frame::{CanFrame, Direction, InterfaceId};
 
 fn parse(s: &str) -> ParsedLine<'_> {
     parse_line(s.as_bytes()).unwrap_or_else(|e| panic!("{s:?}: {e}"))
@@ -243,4 +243,216 @@ fn writer_rejects_bad_interface_names() {
     assert!(w.write_frame(0, "can 0", &f, None).is_err());
     w.write_frame(0, "can0", &f, None).unwrap();
     assert_eq!(w.into_inner(), b"(0.000000) can0 001#\n");
+}
+
+/// Common-shape lines of both id widths and every data length, as the fast reader sees them.
+fn common_lines() -> Vec<String> {
+    let mut out = Vec::new();
+    for (iface, id) in [
+        ("can0", "152"),
+        ("can1", "18FF11A0"),
+        ("vcan0", "7FF"),
+        ("can1", "00000000"),
+    ] {
+        for n in 0..=8 {
+            let data: String = (0..n).map(|k| format!("{:02X}", 0x1F * k + 3)).collect();
+            out.push(format!("(1700000123.045678) {iface} {id}#{data}"));
+        }
+    }
+    out.push("(0000000000.000000) can0 000#".to_string());
+    out.push("(9999999999.999999) can0 7ab#deadbeefcafe0102".to_string());
+    out
+}
+
+/// The fast reader against the general parser: on every common shape and on every change of
+/// one byte of it to any value, a line the fast reader takes is the general parser's reading
+/// of it, byte for byte of the line up to its newline; and it does take the unchanged lines.
+#[test]
+fn the_fast_reader_reads_as_the_general_parser_or_not_at_all() {
+    let names = ["can0", "can1", "vcan0"];
+    let quick: Vec<fast::QuickName> = names
+        .iter()
+        .enumerate()
+        .filter_map(|(i, n)| fast::QuickName::new(n.as_bytes(), InterfaceId(i as u16)))
+        .collect();
+    assert_eq!(quick.len(), 3);
+    let mut taken = 0usize;
+    let mut left = 0usize;
+    for base in common_lines() {
+        let mut buf = base.clone().into_bytes();
+        buf.extend_from_slice(b"\n(1.0) can0 123#00\n");
+        let whole = fast::record(&buf, MAX_LINE_LEN, &quick);
+        assert!(whole.is_some(), "{base:?} not taken");
+        // A limit below the line's length sends it to the general reader.
+        assert!(fast::record(&buf, base.len() - 1, &quick).is_none());
+        assert!(fast::record(&buf, base.len(), &quick).is_some());
+        for at in 0..=base.len() {
+            for b in 0..=255u8 {
+                let mut m = buf.clone();
+                m[at] = b;
+                let Some((used, rec)) = fast::record(&m, MAX_LINE_LEN, &quick) else {
+                    left += 1;
+                    continue;
+                };
+                taken += 1;
+                let line = &m[..used - 1];
+                assert_eq!(m[used - 1], b'\n');
+                assert!(!line.contains(&b'\n'));
+                let p = parse_line(line).unwrap_or_else(|e| {
+                    panic!(
+                        "{:?}: fast took it, general: {e}",
+                        String::from_utf8_lossy(line)
+                    )
+                });
+                assert_eq!(p.timestamp_us, rec.timestamp_us, "{p:?}");
+                assert_eq!(p.interface, names[usize::from(rec.interface.0)]);
+                assert_eq!(p.frame, rec.frame);
+                assert_eq!(p.frame.data(), rec.frame.data());
+                assert_eq!(p.frame.is_extended(), rec.frame.is_extended());
+                assert_eq!(p.direction, rec.direction);
+            }
+        }
+    }
+    // Most one-byte changes leave another common line (a digit for a digit); many do not.
+    assert!(taken > 10_000 && left > 100_000, "{taken} {left}");
+}
+
+/// A reader without the fast path: lines, the general parser, interning in order of first
+/// sight; what `CandumpReader` gave before it had one.
+fn general_records(
+    input: &[u8],
+    cap: usize,
+    max_len: usize,
+) -> Vec<Result<(u64, String, String), String>> {
+    let mut lines = LineReader::with_max_len(io::BufReader::with_capacity(cap, input), max_len);
+    let mut names: Vec<String> = Vec::new();
+    let mut out = Vec::new();
+    while let Some(l) = lines.next_line() {
+        let (no, line) = match l {
+            Ok(l) => l,
+            Err(e) => {
+                out.push(Err(e.to_string()));
+                continue;
+            }
+        };
+        if parse::trim(line).is_empty() {
+            continue;
+        }
+        match parse_line(line) {
+            Ok(p) => {
+                if !names.iter().any(|n| n == p.interface) {
+                    names.push(p.interface.to_string());
+                }
+                let frame = format!("{:?} {:?} {:?}", p.frame, p.frame.data(), p.direction);
+                out.push(Ok((
+                    no,
+                    format!("{} {}", p.timestamp_us, p.interface),
+                    frame,
+                )));
+            }
+            Err(kind) => out.push(Err(CandumpError { line: no, kind }.to_string())),
+        }
+    }
+    out
+}
+
+/// The reader with its fast path gives what the general reader gives, record for record and
+/// error for error, on logs mixing common lines with odd ones (every kind of frame, blanks,
+/// carriage returns, bad lines, long lines, new interfaces), read through buffers of several
+/// sizes (lines straddling a refill) and several length limits.
+#[test]
+fn the_reader_with_its_fast_path_reads_as_the_general_reader() {
+    let odd = [
+        "bad",
+        "",
+        "   ",
+        "(1.0) can0 123#00",
+        "(1700000000.5) can0 123#00",
+        "(1700000000.000000) can0 123#00\r",
+        "(1700000000.000000)  can0 123#00",
+        "(1700000000.000000) can0\t123#00",
+        "(1700000000.000000) can0 123#00 R",
+        "(1700000000.000000) can0 123#00 T",
+        "(1700000000.000000) can0 123#00 X",
+        "(1700000000.000000) can0 123##1001122",
+        "(1700000000.000000) can0 123#R",
+        "(1700000000.000000) can0 123#R8_F",
+        "(1700000000.000000) can0 20000080#0000000000000000",
+        "(1700000000.000000) can0 C0000080#00",
+        "(1700000000.000000) can0 123#1122334455667788_C",
+        "(1700000000.000000) can0 123#001122334455667788",
+        "(1700000000.000000) can0 123#0",
+        "(1700000000.000000) can0 1234#00",
+        "(1700000000.000000) can0 800#00",
+        "(1700000000.000000) can0 3FFFFFFF#00",
+        "(1700000000.000000) can0 12#00",
+        "(1700000000.000000) can0 123#de.ad",
+        "(1700000000.000000) can9 123#00",
+        "(1700000000.000000) averylonginterfacename 123#00",
+        "(1700000000.000000) can0 123#ZZ",
+        "(17000000000.000000) can0 123#00",
+        "(170000000.000000) can0 123#00",
+        "(1700000000.0000001) can0 123#00",
+        "(1700000000.00000) can0 123#00",
+        "(99999999999999999999.5) can0 123#",
+    ];
+    let common = common_lines();
+    let mut state = 0x2545_F491_4F6C_DD1Du64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    for round in 0..40 {
+        let mut input = Vec::new();
+        for _ in 0..300 {
+            let r = next();
+            if r % 3 == 0 {
+                input.extend_from_slice(odd[(r >> 8) as usize % odd.len()].as_bytes());
+            } else {
+                input.extend_from_slice(common[(r >> 8) as usize % common.len()].as_bytes());
+            }
+            if r % 97 == 0 {
+                input.extend_from_slice(&vec![b'7'; 5000]);
+            }
+            input.push(b'\n');
+        }
+        if round % 2 == 0 {
+            input.pop();
+        }
+        for (cap, max_len) in [
+            (1 << 16, MAX_LINE_LEN),
+            (7, MAX_LINE_LEN),
+            (61, 50),
+            (4096, 40),
+        ] {
+            let want = general_records(&input, cap, max_len);
+            let reader = CandumpReader::with_max_line_len(
+                io::BufReader::with_capacity(cap, &input[..]),
+                max_len,
+            );
+            let mut got = Vec::new();
+            let mut reader = reader;
+            while let Some(r) = reader.read_record() {
+                got.push(match r {
+                    Ok(rec) => {
+                        let name = reader
+                            .interface_name(rec.interface)
+                            .unwrap_or("?")
+                            .to_string();
+                        let frame =
+                            format!("{:?} {:?} {:?}", rec.frame, rec.frame.data(), rec.direction);
+                        Ok((
+                            reader.line_number(),
+                            format!("{} {name}", rec.timestamp_us),
+                            frame,
+                        ))
+                    }
+                    Err(e) => Err(e.to_string()),
+                });
+            }
+            assert_eq!(got, want, "round {round}, buffer {cap}, limit {max_len}");
+        }
+    }
 }
