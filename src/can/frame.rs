@@ -140,6 +140,36 @@ impl CanFrame {
         }
     }
 
+    /// The empty classic frame with id 0: a place for a reader to write frames into.
+    pub(crate) const fn empty() -> Self {
+        Self {
+            id: 0,
+            kind: 0,
+            fd_flags: 0,
+            len: 0,
+            len8_dlc: 0,
+            data: [0; CANFD_MAX_LEN],
+        }
+    }
+
+    /// Makes this frame, in place, what [`CanFrame::new_classic`] makes of `id`, `extended` and
+    /// `data[..len]` (the bytes past `len` zero), for a caller that checked both already: the
+    /// candump fast reader, which writes each line's frame into the same record instead of
+    /// building one and moving it. Out-of-range arguments are cut to fit (not reached).
+    #[inline]
+    pub(crate) fn set_classic(&mut self, id: u32, extended: bool, data: [u8; 8], len: u8) {
+        let len = len.min(CAN_MAX_LEN as u8);
+        self.id = id & if extended { CAN_EFF_MASK } else { CAN_SFF_MASK };
+        self.kind = extended_kind(extended);
+        self.fd_flags = 0;
+        self.len = len;
+        self.len8_dlc = 0;
+        let mut bytes = data;
+        bytes[usize::from(len)..].fill(0);
+        self.data = [0; CANFD_MAX_LEN];
+        self.data[..CAN_MAX_LEN].copy_from_slice(&bytes);
+    }
+
     fn build(id: u32, kind: u8, fd_flags: u8, data: &[u8]) -> Self {
         let mut buf = [0u8; CANFD_MAX_LEN];
         let n = data.len().min(CANFD_MAX_LEN);

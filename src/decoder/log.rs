@@ -6,6 +6,7 @@ use std::io::BufRead;
 use std::path::Path;
 use std::sync::Arc;
 
+use crate::can::frame::{CanFrame, LogRecord};
 use crate::can::{CandumpReader, FrameProblem, InterfaceId};
 use crate::decoder::bus::{BusDecoder, FrameOutcome};
 use crate::decoder::map::CanMap;
@@ -138,9 +139,17 @@ pub fn read_candump<R: BufRead>(input: R, origin: &str, map: &Arc<CanMap>) -> (T
     let mut last_raw_us = 0u64;
     let mut shift_us: i128 = 0;
     let mut first_unknown: Option<String> = None;
-    while let Some(rec) = reader.read_record() {
-        let rec = match rec {
-            Ok(r) => r,
+    // One record, rewritten in place by each line (see `CandumpReader::read_record_into`).
+    let mut slot = LogRecord {
+        timestamp_us: 0,
+        interface: InterfaceId(0),
+        frame: CanFrame::empty(),
+        direction: None,
+    };
+    while let Some(read) = reader.read_record_into(&mut slot) {
+        let rec = &slot;
+        match read {
+            Ok(()) => {}
             Err(e) => {
                 stats.bad_lines += 1;
                 let stop = matches!(e.kind, crate::can::CandumpErrorKind::Io(_));

@@ -16,7 +16,7 @@
 //! every error; for each line this accepts, the result is the general parser's (the tests
 //! hold the two together on every shape and every single-byte change of it).
 
-use crate::can::frame::{CanFrame, InterfaceId, LogRecord, CAN_SFF_MASK};
+use crate::can::frame::{InterfaceId, LogRecord, CAN_SFF_MASK};
 use crate::numeric::bytes::{decimal8, hex8, word_at};
 
 use super::parse::HEX;
@@ -68,21 +68,37 @@ impl QuickName {
     }
 }
 
+/// The seconds of the line before, by the bytes that spell them: a log's seconds change once
+/// a second, so most lines' seconds are the last line's, known by two word compares instead of
+/// being read again (equal bytes, equal value).
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct LastSeconds {
+    /// The words at bytes 1 and 4 of the line (the ten digits and the point, bytes 1..12).
+    key: [u64; 2],
+    secs: u64,
+}
+
 /// `(` and ten digits, `.` and six digits, `)` and a space, at `b[0..20]`: the time stamp in
 /// microseconds (at most 9,999,999,999,999,999, below `u64::MAX`, so no overflow to check).
 #[inline]
-fn stamp(b: &[u8]) -> Option<u64> {
+fn stamp(b: &[u8], last: &mut LastSeconds) -> Option<u64> {
     if *b.first()? != b'(' {
         return None;
     }
-    let secs_hi = decimal8(word_at(b, 1)?)?;
-    // Bytes 9..17: two digits of seconds, the point, five digits of microseconds.
-    let w = word_at(b, 9)?;
-    let [d0, d1, point, ..] = w.to_le_bytes();
-    if point != b'.' || !d0.is_ascii_digit() || !d1.is_ascii_digit() {
-        return None;
-    }
-    let secs = secs_hi * 100 + u64::from(d0 - b'0') * 10 + u64::from(d1 - b'0');
+    let key = [word_at(b, 1)?, word_at(b, 4)?];
+    let secs = if key == last.key {
+        last.secs
+    } else {
+        let secs_hi = decimal8(key[0])?;
+        // Bytes 9..12: two digits of seconds and the point.
+        let [.., d0, d1, point] = key[1].to_le_bytes();
+        if point != b'.' || !d0.is_ascii_digit() || !d1.is_ascii_digit() {
+            return None;
+        }
+        let secs = secs_hi * 100 + u64::from(d0 - b'0') * 10 + u64::from(d1 - b'0');
+        *last = LastSeconds { key, secs };
+        secs
+    };
     // Bytes 12..20: six digits, `)`, a space; the digits read as eight with two leading zeros.
     let w = word_at(b, 12)?;
     if w >> 48 != u64::from(u16::from_le_bytes([b')', b' '])) {
@@ -93,14 +109,17 @@ fn stamp(b: &[u8]) -> Option<u64> {
 }
 
 /// The line at the start of `buf` if it has the common shape, with an interface among `names`
-/// and its newline within `max_len` bytes: the bytes it takes with its newline, and its record.
+/// and its newline within `max_len` bytes: its record written into `out`, and the bytes the
+/// line takes with its newline. `out` is left as it was when the line is not taken.
 #[inline]
 pub(super) fn record(
     buf: &[u8],
     max_len: usize,
     names: &[QuickName],
-) -> Option<(usize, LogRecord)> {
-    let timestamp_us = stamp(buf)?;
+    last: &mut LastSeconds,
+    out: &mut LogRecord,
+) -> Option<usize> {
+    let timestamp_us = stamp(buf, last)?;
     let at = 20;
     let w = word_at(buf, at)?;
     let name = names.iter().find(|n| w & n.mask == n.pattern)?;
@@ -159,14 +178,9 @@ pub(super) fn record(
     if *buf.get(i)? != b'\n' || i > max_len {
         return None;
     }
-    let frame = CanFrame::new_classic(id, extended, &data[..len]).ok()?;
-    Some((
-        i + 1,
-        LogRecord {
-            timestamp_us,
-            interface: name.id,
-            frame,
-            direction: None,
-        },
-    ))
+    out.frame.set_classic(id, extended, data, len as u8);
+    out.timestamp_us = timestamp_us;
+    out.interface = name.id;
+    out.direction = None;
+    Some(i + 1)
 }

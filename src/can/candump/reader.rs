@@ -3,9 +3,9 @@
 
 use std::io::{self, BufRead};
 
-use crate::can::frame::{InterfaceId, LogRecord};
+use crate::can::frame::{CanFrame, InterfaceId, LogRecord};
 
-use super::fast::{self, QuickName, QUICK_NAMES};
+use super::fast::{self, LastSeconds, QuickName, QUICK_NAMES};
 use super::parse::{parse_line_bytes, trim};
 use super::{CandumpError, CandumpErrorKind, MAX_INTERFACES, MAX_LINE_LEN};
 
@@ -167,6 +167,8 @@ pub struct CandumpReader<R> {
     interfaces: Vec<String>,
     /// The first [`QUICK_NAMES`] short interface names in the fast reader's form.
     quick: Vec<QuickName>,
+    /// The fast reader's seconds of the line before.
+    last_seconds: LastSeconds,
 }
 
 impl<R: BufRead> CandumpReader<R> {
@@ -181,6 +183,7 @@ impl<R: BufRead> CandumpReader<R> {
             lines: LineReader::with_max_len(inner, max_len),
             interfaces: Vec::new(),
             quick: Vec::new(),
+            last_seconds: LastSeconds::default(),
         }
     }
 
@@ -203,13 +206,27 @@ impl<R: BufRead> CandumpReader<R> {
     /// an interface seen before is read in one pass from the buffer ([`fast::record`]);
     /// every other line by the general parser, which names what is wrong with it.
     pub fn read_record(&mut self) -> Option<Result<LogRecord, CandumpError>> {
+        let mut rec = LogRecord {
+            timestamp_us: 0,
+            interface: InterfaceId(0),
+            frame: CanFrame::empty(),
+            direction: None,
+        };
+        Some(self.read_record_into(&mut rec)?.map(|()| rec))
+    }
+
+    /// [`CandumpReader::read_record`] into `out`, for a caller that reads many: the fast
+    /// reader writes the frame in place instead of building a record and moving it through
+    /// the results (a record is about 90 bytes). `out` holds the record after `Some(Ok(()))`;
+    /// after an error or `None` its contents are unspecified.
+    pub fn read_record_into(&mut self, out: &mut LogRecord) -> Option<Result<(), CandumpError>> {
         loop {
-            let quick = &self.quick;
-            let next = self
-                .lines
-                .next_with(|buf, max_len| fast::record(buf, max_len, quick))?;
+            let (quick, last) = (&self.quick, &mut self.last_seconds);
+            let next = self.lines.next_with(|buf, max_len| {
+                fast::record(buf, max_len, quick, last, out).map(|used| (used, ()))
+            })?;
             let (line_no, line) = match next {
-                Next::Fast(rec) => return Some(Ok(rec)),
+                Next::Fast(()) => return Some(Ok(())),
                 Next::Line(Ok(l)) => l,
                 Next::Line(Err(e)) => return Some(Err(e)),
             };
@@ -242,12 +259,13 @@ impl<R: BufRead> CandumpReader<R> {
                     }))
                 }
             };
-            return Some(Ok(LogRecord {
+            *out = LogRecord {
                 timestamp_us: parsed.timestamp_us,
                 interface,
                 frame: parsed.frame,
                 direction: parsed.direction,
-            }));
+            };
+            return Some(Ok(()));
         }
     }
 }

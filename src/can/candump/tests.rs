@@ -2,7 +2,7 @@
 //! and overlong lines, I/O errors.
 
 use super::*;
-use crate::can::frame::{CanFrame, Direction, InterfaceId};
+use crate::can::frame::{CanFrame, Direction, InterfaceId, LogRecord};
 
 fn parse(s: &str) -> ParsedLine<'_> {
     parse_line(s.as_bytes()).unwrap_or_else(|e| panic!("{s:?}: {e}"))
@@ -281,16 +281,28 @@ fn the_fast_reader_reads_as_the_general_parser_or_not_at_all() {
     for base in common_lines() {
         let mut buf = base.clone().into_bytes();
         buf.extend_from_slice(b"\n(1.0) can0 123#00\n");
-        let whole = fast::record(&buf, MAX_LINE_LEN, &quick);
+        let mut last = fast::LastSeconds::default();
+        let mut rec = LogRecord {
+            timestamp_us: 0,
+            interface: InterfaceId(0),
+            frame: CanFrame::empty(),
+            direction: None,
+        };
+        let whole = fast::record(&buf, MAX_LINE_LEN, &quick, &mut last, &mut rec);
         assert!(whole.is_some(), "{base:?} not taken");
         // A limit below the line's length sends it to the general reader.
-        assert!(fast::record(&buf, base.len() - 1, &quick).is_none());
-        assert!(fast::record(&buf, base.len(), &quick).is_some());
+        assert!(fast::record(&buf, base.len() - 1, &quick, &mut last, &mut rec).is_none());
+        assert!(fast::record(&buf, base.len(), &quick, &mut last, &mut rec).is_some());
         for at in 0..=base.len() {
             for b in 0..=255u8 {
                 let mut m = buf.clone();
                 m[at] = b;
-                let Some((used, rec)) = fast::record(&m, MAX_LINE_LEN, &quick) else {
+                // Half the time with the seconds of the line before remembered (the common
+                // case of a log), half the time afresh.
+                if b % 2 == 0 {
+                    last = fast::LastSeconds::default();
+                }
+                let Some(used) = fast::record(&m, MAX_LINE_LEN, &quick, &mut last, &mut rec) else {
                     left += 1;
                     continue;
                 };
