@@ -433,6 +433,37 @@ mod tests {
     }
 
     #[test]
+    fn a_frame_set_in_place_is_the_built_one_whatever_was_there() {
+        let before = [
+            CanFrame::new_fd(0x1FF, true, &[0xAB; 64], 5).unwrap(),
+            CanFrame::new_fd(0x12, false, &[0xCD; 12], 1).unwrap(),
+            CanFrame::new_remote(0x7FF, false, 8).unwrap(),
+            CanFrame::new_classic(0x1, false, &[0xEE; 8])
+                .unwrap()
+                .with_raw_dlc(12)
+                .unwrap(),
+            CanFrame::new_error(0x80, &[0x11; 8]).unwrap(),
+            CanFrame::empty(),
+        ];
+        for old in before {
+            for len in 0..=8u8 {
+                for (id, ext) in [(0x123, false), (0x18FF_11A0, true)] {
+                    let bytes = [1, 2, 3, 4, 5, 6, 7, 8];
+                    let mut f = old;
+                    f.set_classic(id, ext, bytes, len);
+                    let built = CanFrame::new_classic(id, ext, &bytes[..usize::from(len)]).unwrap();
+                    assert_eq!(f, built);
+                    assert_eq!(f.data, built.data, "every byte of the payload");
+                    assert_eq!(
+                        (f.kind, f.fd_flags, f.len8_dlc),
+                        (built.kind, built.fd_flags, built.len8_dlc)
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn equality_ignores_bytes_past_the_length() {
         let a = CanFrame::new_classic(1, false, &[1, 2]).unwrap();
         let b = CanFrame::new_classic(1, false, &[1, 2]).unwrap();
