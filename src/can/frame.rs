@@ -140,6 +140,36 @@ impl CanFrame {
         }
     }
 
+    /// The empty classic frame with id 0: a place for a reader to write frames into.
+    pub(crate) const fn empty() -> Self {
+        Self {
+            id: 0,
+            kind: 0,
+            fd_flags: 0,
+            len: 0,
+            len8_dlc: 0,
+            data: [0; CANFD_MAX_LEN],
+        }
+    }
+
+    /// Makes this frame, in place, what [`CanFrame::new_classic`] makes of `id`, `extended` and
+    /// `data[..len]` (the bytes past `len` zero), for a caller that checked both already: the
+    /// candump fast reader, which writes each line's frame into the same record instead of
+    /// building one and moving it. Out-of-range arguments are cut to fit (not reached).
+    #[inline]
+    pub(crate) fn set_classic(&mut self, id: u32, extended: bool, data: [u8; 8], len: u8) {
+        let len = len.min(CAN_MAX_LEN as u8);
+        self.id = id & if extended { CAN_EFF_MASK } else { CAN_SFF_MASK };
+        self.kind = extended_kind(extended);
+        self.fd_flags = 0;
+        self.len = len;
+        self.len8_dlc = 0;
+        let mut bytes = data;
+        bytes[usize::from(len)..].fill(0);
+        self.data = [0; CANFD_MAX_LEN];
+        self.data[..CAN_MAX_LEN].copy_from_slice(&bytes);
+    }
+
     fn build(id: u32, kind: u8, fd_flags: u8, data: &[u8]) -> Self {
         let mut buf = [0u8; CANFD_MAX_LEN];
         let n = data.len().min(CANFD_MAX_LEN);
@@ -400,6 +430,37 @@ mod tests {
         assert!(f.with_raw_dlc(8).is_err());
         let short = CanFrame::new_classic(1, false, &[0; 7]).unwrap();
         assert!(short.with_raw_dlc(9).is_err());
+    }
+
+    #[test]
+    fn a_frame_set_in_place_is_the_built_one_whatever_was_there() {
+        let before = [
+            CanFrame::new_fd(0x1FF, true, &[0xAB; 64], 5).unwrap(),
+            CanFrame::new_fd(0x12, false, &[0xCD; 12], 1).unwrap(),
+            CanFrame::new_remote(0x7FF, false, 8).unwrap(),
+            CanFrame::new_classic(0x1, false, &[0xEE; 8])
+                .unwrap()
+                .with_raw_dlc(12)
+                .unwrap(),
+            CanFrame::new_error(0x80, &[0x11; 8]).unwrap(),
+            CanFrame::empty(),
+        ];
+        for old in before {
+            for len in 0..=8u8 {
+                for (id, ext) in [(0x123, false), (0x18FF_11A0, true)] {
+                    let bytes = [1, 2, 3, 4, 5, 6, 7, 8];
+                    let mut f = old;
+                    f.set_classic(id, ext, bytes, len);
+                    let built = CanFrame::new_classic(id, ext, &bytes[..usize::from(len)]).unwrap();
+                    assert_eq!(f, built);
+                    assert_eq!(f.data, built.data, "every byte of the payload");
+                    assert_eq!(
+                        (f.kind, f.fd_flags, f.len8_dlc),
+                        (built.kind, built.fd_flags, built.len8_dlc)
+                    );
+                }
+            }
+        }
     }
 
     #[test]
