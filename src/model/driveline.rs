@@ -316,18 +316,20 @@ pub fn shift_at_colds<const N: usize>(
     // No shift may over-speed the engine: a gear that would is left for the next one up at
     // once, whatever the dwell (a driver or controller would never select it).
     let behind_final_drive = final_drive_speed_rad_s(k, speed_mps);
-    picked.map(|s| {
+    // In place rather than `array::map`, which the compiler left as an out-of-line drain
+    // once the state grew the hold (about 5 M instructions a UDDS×10 replay).
+    let mut picked = picked;
+    for s in picked.iter_mut() {
         let g = within_redline(vehicle, behind_final_drive, s.gear);
-        if g == s.gear {
-            s
-        } else {
-            ShiftState {
+        if g != s.gear {
+            *s = ShiftState {
                 gear: g,
                 since_shift_s: 0.0,
-                ..s
-            }
+                ..*s
+            };
         }
-    })
+    }
+    picked
 }
 
 /// The stepped schedule of [`shift_at_colds`] from the state `next` (gear clamped, dwell
@@ -381,18 +383,18 @@ fn shift_stepped<const N: usize>(
     } else {
         load
     };
-    colds.map(|cold| {
+    let mut out = [next; N];
+    for (o, cold) in out.iter_mut().zip(colds) {
         let (up, _) = shift_thresholds_rpm(&vehicle.shift, load_up, cold);
         if may_upshift && rpm_now > up {
-            ShiftState {
+            *o = ShiftState {
                 gear: next.gear + 1,
                 since_shift_s: 0.0,
                 ..next
-            }
-        } else {
-            next
+            };
         }
-    })
+    }
+    out
 }
 
 /// Is the lock-up clutch closed? Gear at or above the lock-up gear (any "gear" of a CVT) and
