@@ -492,13 +492,9 @@ mod tests {
     /// over random payloads of every classic length and some CAN FD ones.
     #[test]
     fn word_extraction_matches_the_bytewise_one() {
-        let mut state = 0x2545_F491_4F6C_DD1Du64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        // The project's seeded generator (SplitMix64), as every test's random payloads.
+        let mut rng = crate::numeric::rng::Rng::new(0x2545_F491_4F6C_DD1Du64);
+        let mut next = move || rng.next_u64();
         let mut checked = 0usize;
         for order in [ByteOrder::LittleEndian, ByteOrder::BigEndian] {
             for start in 0..128u64 {

@@ -139,13 +139,9 @@ mod tests {
             })
         }
         let digits = b"0123456789abcdefABCDEF";
-        let mut state = 0x9E37_79B9_7F4A_7C15u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        // The project's seeded generator (SplitMix64), as every test's random payloads.
+        let mut rng = crate::numeric::rng::Rng::new(0x9E37_79B9_7F4A_7C15u64);
+        let mut next = move || rng.next_u64();
         let mut n = 0;
         for pos in 0..8 {
             for b in 0..=255u8 {

@@ -409,13 +409,9 @@ fn the_reader_with_its_fast_path_reads_as_the_general_reader() {
         "(99999999999999999999.5) can0 123#",
     ];
     let common = common_lines();
-    let mut state = 0x2545_F491_4F6C_DD1Du64;
-    let mut next = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        state
-    };
+    // The project's seeded generator (SplitMix64), as every test's random payloads.
+    let mut rng = crate::numeric::rng::Rng::new(0x2545_F491_4F6C_DD1Du64);
+    let mut next = move || rng.next_u64();
     for round in 0..40 {
         let mut input = Vec::new();
         for _ in 0..300 {
