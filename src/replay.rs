@@ -81,7 +81,7 @@ pub fn load_trace_with(
     path: &Path,
     map: &ColumnMap,
     vehicle: &Vehicle,
-    can: Option<&std::sync::Arc<crate::decoder::CanMap>>,
+    can: Option<&SignalMap>,
 ) -> anyhow::Result<Trace> {
     let format = format_by_extension(path).ok_or_else(|| {
         exit::usage(format!(
@@ -117,7 +117,7 @@ pub fn load_trace_from<R: std::io::BufRead>(
     format: FileFormat,
     map: &ColumnMap,
     vehicle: &Vehicle,
-    can: Option<&std::sync::Arc<crate::decoder::CanMap>>,
+    can: Option<&SignalMap>,
 ) -> anyhow::Result<Trace> {
     let trace = match format {
         FileFormat::Candump => load_log_trace(reader, origin, vehicle, can)?,
@@ -207,6 +207,51 @@ pub fn replay_trace_with(
     s
 }
 
+/// The signal map candump logs are read with: one given (a `--config`'s, or one with `--bus`
+/// applied), or the built-in one for a vehicle, made when the first candump log is read and then
+/// shared by every log and thread. Lazy because the built-in map parses its DBC files, 7.5 M
+/// instructions that a replay of CSV files (1.7 % of a 10 Hz hour's replay) never needed.
+#[derive(Debug)]
+pub struct SignalMap {
+    map: std::sync::OnceLock<std::sync::Arc<crate::decoder::CanMap>>,
+    /// The vehicle the built-in map is made for; `None` for a given map.
+    vehicle: Option<Box<Vehicle>>,
+}
+
+impl SignalMap {
+    /// A map made already.
+    pub fn given(map: crate::decoder::CanMap) -> Self {
+        SignalMap {
+            map: std::sync::OnceLock::from(std::sync::Arc::new(map)),
+            vehicle: None,
+        }
+    }
+
+    /// The built-in map for `vehicle`, made on first use.
+    pub fn builtin(vehicle: &Vehicle) -> Self {
+        SignalMap {
+            map: std::sync::OnceLock::new(),
+            vehicle: Some(Box::new(vehicle.clone())),
+        }
+    }
+
+    /// The map, made now if it is the built-in one and not made yet (two threads asking at once
+    /// may both make it; one is kept: the same map).
+    pub fn get(&self) -> anyhow::Result<&std::sync::Arc<crate::decoder::CanMap>> {
+        if let Some(m) = self.map.get() {
+            return Ok(m);
+        }
+        let mut made = match &self.vehicle {
+            Some(v) => crate::config::daemon::builtin_map(v)?,
+            None => anyhow::bail!("internal: a given signal map is missing"),
+        };
+        if let Some(v) = &self.vehicle {
+            made.set_vehicle(v);
+        }
+        Ok(self.map.get_or_init(|| std::sync::Arc::new(made)))
+    }
+}
+
 /// A candump log as a trace for replay, diagnose and calibrate: through `map`, or the
 /// built-in `config/fueltwin.toml` when `None`; volumes become mass with `vehicle`'s fuel. A
 /// log with no vehicle speed in it is a [`exit::data`] failure that says why (nothing parsed,
@@ -215,8 +260,12 @@ fn load_log_trace<R: std::io::BufRead>(
     reader: R,
     origin: &str,
     vehicle: &crate::model::Vehicle,
-    map: Option<&std::sync::Arc<crate::decoder::CanMap>>,
+    map: Option<&SignalMap>,
 ) -> anyhow::Result<Trace> {
+    let map = match map {
+        Some(m) => Some(m.get()?),
+        None => None,
+    };
     let map = match map {
         Some(m) if m.fuel == vehicle.fuel && m.plausible == Plausible::for_vehicle(vehicle) => {
             std::sync::Arc::clone(m)

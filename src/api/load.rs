@@ -4,14 +4,12 @@
 //! through [`say`]. Reading every input of diagnose and calibrate is `crate::api::source::every`.
 
 use std::path::Path;
-use std::sync::Arc;
 
 use crate::api::input_args::{CanInputArgs, InputFormat};
 use crate::api::{io, resolve, say};
-use crate::decoder::CanMap;
 use crate::exit;
 use crate::model::Vehicle;
-use crate::replay::{format_by_content, load_trace_from, load_trace_with, FileFormat};
+use crate::replay::{format_by_content, load_trace_from, load_trace_with, FileFormat, SignalMap};
 use crate::signals::{ColumnMap, Trace};
 
 /// Longest input read from standard input (bytes), as for a CSV file.
@@ -21,8 +19,9 @@ const MAX_STDIN_BYTES: u64 = 2 << 30;
 pub struct Reader {
     /// The column map for CSV.
     pub columns: ColumnMap,
-    /// The signal map for candump logs (interfaces renamed by `--bus`).
-    pub can: Arc<CanMap>,
+    /// The signal map for candump logs (interfaces renamed by `--bus`), the built-in one made
+    /// when the first candump log is read.
+    pub can: SignalMap,
     /// `--format`.
     pub format: InputFormat,
 }
@@ -57,12 +56,23 @@ pub fn setup(
         _ => resolve::vehicle(vehicle)?,
     };
     let columns = resolve::column_map(inputs)?;
+    let renames = parse_bus(&can.bus)?;
+    if config.is_none() && renames.is_empty() {
+        let can_map = SignalMap::builtin(&vehicle);
+        return Ok((
+            vehicle,
+            Reader {
+                columns,
+                can: can_map,
+                format: can.format,
+            },
+        ));
+    }
     let mut map = match config {
         Some(c) => (*c.map).clone(),
         None => crate::config::daemon::builtin_map(&vehicle)?,
     };
     map.set_vehicle(&vehicle);
-    let renames = parse_bus(&can.bus)?;
     if !renames.is_empty() {
         map = map
             .with_interfaces(&renames)
@@ -78,7 +88,7 @@ pub fn setup(
         vehicle,
         Reader {
             columns,
-            can: Arc::new(map),
+            can: SignalMap::given(map),
             format: can.format,
         },
     ))

@@ -10,6 +10,7 @@ use crate::signals::channel::Channel;
 use crate::signals::column_map::{column_conversion, conversion};
 pub use crate::signals::column_map::{ColumnMap, ColumnSpec, CsvError};
 use crate::signals::long_format;
+use crate::signals::plain_rows::PlainRows;
 use crate::signals::rows::{Row, RowReader};
 use crate::signals::trace::Trace;
 use crate::signals::units::Affine;
@@ -56,6 +57,18 @@ pub fn read_csv_from<R: std::io::Read>(
     origin: &str,
     map: &ColumnMap,
     vehicle_density_kg_per_l: f64,
+) -> Result<Trace, CsvError> {
+    read_csv_with(reader, origin, map, vehicle_density_kg_per_l, true)
+}
+
+/// [`read_csv_from`], with the plain rows read in one pass ([`PlainRows`]) or (`plain` false,
+/// for the tests that hold the two paths to the same trace) every row by the general path.
+fn read_csv_with<R: std::io::Read>(
+    reader: R,
+    origin: &str,
+    map: &ColumnMap,
+    vehicle_density_kg_per_l: f64,
+    plain: bool,
 ) -> Result<Trace, CsvError> {
     let fmt = |message: String| CsvError::Format {
         path: origin.to_string(),
@@ -199,8 +212,45 @@ pub fn read_csv_from<R: std::io::Read>(
             );
         }
     }
+    let read_cols = cols.iter().filter(|c| c.0.is_some()).map(|c| c.1);
+    let mut plain = PlainRows::plan(
+        headers.len(),
+        std::iter::once(time_idx).chain(read_cols),
+        delimiter,
+        decimal_comma,
+        clock.reads_clock(),
+        &map.missing,
+        MAX_LINE_BYTES,
+    )
+    .filter(|_| plain);
     let mut last_t = f64::NEG_INFINITY;
     loop {
+        // The common row in one pass; anything else (left unread) by the general path below.
+        if let Some(p) = plain.as_mut() {
+            let n = rdr.pending().and_then(|b| p.parse(b));
+            if let Some(n) = n.filter(|_| !p.value(time_idx).is_nan()) {
+                rdr.consume_plain(n);
+                let line = rdr.line();
+                let t = clock.seconds(p.value(time_idx));
+                if t <= last_t {
+                    warn(&mut trace, time_does_not_increase(line, t, last_t));
+                    continue;
+                }
+                last_t = t;
+                trace.rows += 1;
+                for &(ch, idx, conv, header) in &cols {
+                    let Some(ch) = ch else { continue };
+                    let v = p.value(idx);
+                    if v.is_nan() {
+                        // An empty cell: no sample of this column in this row.
+                        continue;
+                    }
+                    let place = || format!("{origin}: line {line}, column `{header}`");
+                    trace.push_in_range(ch, t, conv.apply(v), place, "cell");
+                }
+                continue;
+            }
+        }
         match rdr.next_row(&mut trace, origin) {
             Row::Read => {}
             Row::Skipped => continue,
@@ -221,12 +271,7 @@ pub fn read_csv_from<R: std::io::Read>(
             }
         };
         if t <= last_t {
-            warn(
-                &mut trace,
-                format!(
-                    "line {line}: time {t} s does not increase (previous {last_t} s); row skipped"
-                ),
-            );
+            warn(&mut trace, time_does_not_increase(line, t, last_t));
             continue;
         }
         last_t = t;
@@ -265,6 +310,11 @@ pub fn read_csv_from<R: std::io::Read>(
     }
     long_format::apply_limits(&mut trace, map);
     Ok(trace)
+}
+
+/// The warning for a row at `line` whose time `t` does not come after the one before (s).
+fn time_does_not_increase(line: usize, t: f64, last_t: f64) -> String {
+    format!("line {line}: time {t} s does not increase (previous {last_t} s); row skipped")
 }
 
 /// Levenshtein distance between two strings (by character).
@@ -319,6 +369,93 @@ mod tests {
     }
 
     use super::*;
+
+    /// The plain rows read in one pass give the trace the general path gives, warnings and
+    /// all: random files of plain rows mixed with every kind of row that is not plain (blanks,
+    /// quotes, signs alone, exponents, letters, short and long rows, `\r\n`, times that go
+    /// back, 20-digit and 2^53 cells, non-ASCII, blank lines), read through a reader that hands
+    /// out a few bytes at a time so that rows straddle the refills.
+    #[test]
+    fn plain_rows_read_as_the_general_path_reads_them() {
+        struct Trickle<'a>(&'a [u8], usize);
+        impl std::io::Read for Trickle<'_> {
+            fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+                let n = self.1.min(buf.len()).min(self.0.len());
+                buf[..n].copy_from_slice(&self.0[..n]);
+                self.0 = &self.0[n..];
+                Ok(n)
+            }
+        }
+        let odd = [
+            " 5",
+            " ",
+            "NA",
+            "abc",
+            "1e3",
+            "-",
+            "+",
+            "+3",
+            "\"7\"",
+            "1.2.3",
+            "-0",
+            ".5",
+            "5.",
+            "true",
+            "",
+            "12345678901234567890",
+            "9007199254740993",
+            "é",
+            "999",
+            "-999",
+            "1\r2",
+            "0.000000",
+        ];
+        let mut rng = crate::numeric::rng::Rng::new(11);
+        for round in 0..40 {
+            let mut text =
+                String::from("time_s,speed_kph,grade_pct,coolant_c,note,fuel_rate_gps\n");
+            let mut t = 0.0;
+            for _ in 0..400 {
+                t += 0.1;
+                let mut cells: Vec<String> = vec![
+                    format!("{t:.1}"),
+                    format!("{:.4}", rng.uniform() * 120.0),
+                    format!("{:.3}", rng.uniform() * 10.0 - 5.0),
+                    format!("{:.2}", rng.uniform() * 150.0 - 40.0),
+                    "x".into(),
+                    format!("{:.5}", rng.uniform() * 3.0),
+                ];
+                if rng.uniform() < 0.2 {
+                    let j = (rng.next_u64() % 6) as usize;
+                    cells[j] = odd[(rng.next_u64() % odd.len() as u64) as usize].into();
+                }
+                if rng.uniform() < 0.03 {
+                    cells.truncate(1 + (rng.next_u64() % 5) as usize);
+                }
+                if rng.uniform() < 0.03 {
+                    cells.push("extra".into());
+                }
+                if rng.uniform() < 0.02 {
+                    cells[0] = format!("{:.1}", t - 0.5);
+                }
+                text.push_str(&cells.join(","));
+                text.push_str(match rng.next_u64() % 10 {
+                    0 => "\r\n",
+                    1 => "\n\n",
+                    _ => "\n",
+                });
+            }
+            let step = [3, 17, 64, 1000, 1 << 16][round % 5];
+            let read = |plain| {
+                let r = Trickle(text.as_bytes(), step);
+                format!(
+                    "{:?}",
+                    read_csv_with(r, "t.csv", &ColumnMap::canonical(), 0.745, plain)
+                )
+            };
+            assert_eq!(read(true), read(false), "round {round}");
+        }
+    }
 
     #[test]
     fn canonical_with_bad_cells_keeps_the_rest() {

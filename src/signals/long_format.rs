@@ -249,9 +249,21 @@ impl TimeReader {
         if self.clock {
             return self.read(std::str::from_utf8(cell).ok()?);
         }
-        let t = parse_number_bytes(cell, self.decimal_comma)? * self.scale + self.offset;
+        Some(self.seconds(parse_number_bytes(cell, self.decimal_comma)?))
+    }
+
+    /// The time (s) of a cell already read as the number `value` in the column's unit (not a
+    /// clock time: see [`TimeReader::reads_clock`]).
+    #[inline]
+    pub fn seconds(&mut self, value: f64) -> f64 {
+        let t = value * self.scale + self.offset;
         self.last_s = Some(t);
-        Some(t)
+        t
+    }
+
+    /// Whether the column holds clock times (read as text), not numbers.
+    pub fn reads_clock(&self) -> bool {
+        self.clock
     }
 
     /// The time of one cell (s), `None` where it is not a time.

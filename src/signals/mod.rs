@@ -6,6 +6,7 @@ pub(crate) mod column_map;
 pub mod csv_input;
 pub(crate) mod flow_meter;
 pub(crate) mod long_format;
+pub(crate) mod plain_rows;
 pub(crate) mod plausible;
 pub(crate) mod rows;
 pub(crate) mod sample;

@@ -203,6 +203,30 @@ impl<R: Read> RowReader<R> {
         }
     }
 
+    /// The unconsumed input from the start of the next line, for a caller that reads the
+    /// common row itself ([`crate::signals::plain_rows`]) and hands back what it read with
+    /// [`RowReader::consume_plain`]; `None` where the next row is the general path's (the start
+    /// of the input, where a byte order mark may be; a quoted field running on; after a stop).
+    #[inline]
+    pub fn pending(&self) -> Option<&[u8]> {
+        if self.stopped || self.at_start || self.core_feed_end.is_some() {
+            return None;
+        }
+        Some(&self.buf[self.pos..self.len])
+    }
+
+    /// Consumes the first `n` bytes of [`RowReader::pending`], one whole line with its `\n`,
+    /// read by the caller as a row: the line count moves on as [`RowReader::next_row`] moves it
+    /// (the row's line is then [`RowReader::line`]); the reader holds no fields of it.
+    #[inline]
+    pub fn consume_plain(&mut self, n: usize) {
+        self.line = self.line_at_pos;
+        self.in_core = false;
+        self.text = 0..0;
+        self.bounds.clear();
+        self.consume_line(self.pos + n - 1, true);
+    }
+
     /// The common row in one pass, without the layers of [`RowReader::read`]: a whole line
     /// already in the buffer, not blank, not over-long, ASCII and without a quote or a lone
     /// carriage return (nearly every line of a logger's CSV). `false` where the line is
