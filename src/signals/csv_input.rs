@@ -212,7 +212,12 @@ fn read_csv_with<R: std::io::Read>(
             );
         }
     }
-    let read_cols = cols.iter().filter(|c| c.0.is_some()).map(|c| c.1);
+    // The plain path's columns: (channel, field, conversion, header, valid range).
+    let plain_cols: Vec<(Channel, usize, Affine, &str, (f64, f64))> = cols
+        .iter()
+        .filter_map(|&(ch, idx, conv, header)| Some((ch?, idx, conv, header, ch?.valid_range())))
+        .collect();
+    let read_cols = plain_cols.iter().map(|c| c.1);
     let mut plain = PlainRows::plan(
         headers.len(),
         std::iter::once(time_idx).chain(read_cols),
@@ -238,15 +243,19 @@ fn read_csv_with<R: std::io::Read>(
                 }
                 last_t = t;
                 trace.rows += 1;
-                for &(ch, idx, conv, header) in &cols {
-                    let Some(ch) = ch else { continue };
+                for &(ch, idx, conv, header, (lo, hi)) in &plain_cols {
                     let v = p.value(idx);
                     if v.is_nan() {
                         // An empty cell: no sample of this column in this row.
                         continue;
                     }
-                    let place = || format!("{origin}: line {line}, column `{header}`");
-                    trace.push_in_range(ch, t, conv.apply(v), place, "cell");
+                    let value = conv.apply(v);
+                    if (lo..=hi).contains(&value) {
+                        trace.push(ch, t, value);
+                    } else {
+                        let place = || format!("{origin}: line {line}, column `{header}`");
+                        trace.push_in_range(ch, t, value, place, "cell");
+                    }
                 }
                 continue;
             }

@@ -34,38 +34,11 @@ const EXACT_POWERS_OF_TEN: [f64; 20] = [
 ];
 
 /// The run of decimal digits at `bytes[*i..]` appended to `m` (m·10^n + the digits as an
-/// integer, wrapping: the caller refuses more than 19 digits), `*i` moved past them.
-///
-/// Eight bytes at a time where eight are left: each byte's nibbles say whether it is a digit
-/// (high nibble 3, low nibble + 6 still below 16), the first that is not ends the run, and the
-/// run's digits are combined in three multiplications (pairs, fours, the eight), about a third
-/// of the instructions of a byte loop.
+/// integer, wrapping: the caller refuses more than 19 digits), `*i` moved past them. (A byte
+/// loop: eight bytes at a time measured no quicker on cells of one to eight digits, as a
+/// logger's are.)
 #[inline(always)]
 fn digits(bytes: &[u8], i: &mut usize, mut m: u64) -> u64 {
-    const HIGH: u64 = 0xF0F0_F0F0_F0F0_F0F0;
-    const LOW: u64 = 0x0F0F_0F0F_0F0F_0F0F;
-    while let Some(chunk) = bytes.get(*i..*i + 8) {
-        let mut word = [0u8; 8];
-        word.copy_from_slice(chunk);
-        let x = u64::from_le_bytes(word);
-        let not_digit =
-            ((x & HIGH) ^ 0x3030_3030_3030_3030) | (((x & LOW) + 0x0606_0606_0606_0606) & HIGH);
-        let n = (not_digit.trailing_zeros() / 8) as usize;
-        if n == 0 {
-            return m;
-        }
-        // The run's n digits as values 0-9, moved to the top bytes (leading zeros below).
-        // (The bytes after the run shift out; n is 1 to 8, so the shift is 0 to 56 bits.)
-        let v = (x & LOW) << (8 * (8 - n));
-        let v = (v.wrapping_mul(10 * 256 + 1) >> 8) & 0x00FF_00FF_00FF_00FF;
-        let v = (v.wrapping_mul(100 * 65_536 + 1) >> 16) & 0x0000_FFFF_0000_FFFF;
-        let v = v.wrapping_mul(10_000 * (1 << 32) + 1) >> 32;
-        m = m.wrapping_mul(POWERS_OF_TEN_U64[n]).wrapping_add(v);
-        *i += n;
-        if n < 8 {
-            return m;
-        }
-    }
     while let Some(&b) = bytes.get(*i) {
         let d = b.wrapping_sub(b'0');
         if d > 9 {
@@ -76,19 +49,6 @@ fn digits(bytes: &[u8], i: &mut usize, mut m: u64) -> u64 {
     }
     m
 }
-
-/// 10^0 to 10^8 as integers.
-const POWERS_OF_TEN_U64: [u64; 9] = [
-    1,
-    10,
-    100,
-    1_000,
-    10_000,
-    100_000,
-    1_000_000,
-    10_000_000,
-    100_000_000,
-];
 
 impl PlainRows {
     /// The plan for rows of `fields` fields whose fields `used` are read as numbers; `None`

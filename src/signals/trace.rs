@@ -48,6 +48,7 @@ impl Trace {
     }
 
     /// Appends a sample; samples of a channel must come in increasing time.
+    #[inline]
     pub fn push(&mut self, ch: Channel, t: f64, value: f64) {
         let s = &mut self.series[ch.index()];
         if s.last().is_some_and(|&(t0, _)| t <= t0) {
@@ -139,6 +140,7 @@ impl Trace {
             active,
             n_active,
             vals: [None; CHANNEL_COUNT],
+            inputs: inputs_from_canonical(&[None; CHANNEL_COUNT]),
         }
     }
 }
@@ -176,6 +178,9 @@ pub struct Ticks<'a> {
     /// kept from tick to tick so that a tick writes the active channels' slots only (the rest
     /// stay `None`) instead of clearing all fifteen.
     vals: [Option<f64>; CHANNEL_COUNT],
+    /// The inputs of the last tick, `vals` converted ([`inputs_from_canonical`]): only the
+    /// active channels' inputs change from tick to tick, so only theirs are converted again.
+    inputs: Inputs,
 }
 
 impl Iterator for Ticks<'_> {
@@ -212,6 +217,7 @@ impl Ticks<'_> {
         }
         self.k += 1;
         let vals = &mut self.vals;
+        let inputs = &mut self.inputs;
         for &ch in &self.active[..self.n_active] {
             let i = ch.index();
             let s = &self.trace.series[i];
@@ -223,10 +229,12 @@ impl Ticks<'_> {
             }
             let Some(&(ta, va)) = s.get(*c) else {
                 (vals[i], ages_s[i]) = (None, None);
+                set_input(inputs, ch, None);
                 continue;
             };
             if ta > t + 1e-9 {
                 (vals[i], ages_s[i]) = (None, None);
+                set_input(inputs, ch, None);
                 continue;
             }
             let age = (t - ta).max(0.0);
@@ -242,6 +250,7 @@ impl Ticks<'_> {
                         vals[i] = Some(va + (vb - va) * (t - ta) / (tb - ta));
                     }
                 }
+                set_input(inputs, ch, vals[i]);
                 continue;
             }
             let v = match s.get(*c + 1) {
@@ -253,8 +262,9 @@ impl Ticks<'_> {
                 _ => va,
             };
             vals[i] = Some(v);
+            set_input(inputs, ch, vals[i]);
         }
-        Some((t, inputs_from_canonical(vals)))
+        Some((t, *inputs))
     }
 }
 
@@ -262,23 +272,34 @@ impl Ticks<'_> {
 /// % grade, 0/1): the one conversion both the offline resampler and the daemon's store use,
 /// so live and replay feed the model the same numbers.
 pub fn inputs_from_canonical(vals: &[Option<f64>; CHANNEL_COUNT]) -> Inputs {
-    let get = |c: Channel| vals[c.index()];
-    Inputs {
-        speed_mps: get(Channel::Speed).unwrap_or(0.0).max(0.0) / 3.6,
-        engine_rpm: get(Channel::EngineRpm),
-        pedal_pct: get(Channel::Pedal),
-        gear: get(Channel::Gear).map(|g| g.round().clamp(0.0, 12.0) as u8),
-        engine_torque_nm: get(Channel::EngineTorque),
-        coolant_c: get(Channel::Coolant),
-        oil_c: get(Channel::Oil),
-        trans_oil_c: get(Channel::TransOil),
-        catalyst_c: get(Channel::Catalyst),
-        ambient_c: get(Channel::Ambient),
-        baro_pa: get(Channel::Baro).map(|k| k * 1000.0),
-        elevation_m: get(Channel::Elevation),
-        grade: get(Channel::Grade).map(|g| g / 100.0),
-        ac_on: get(Channel::AcOn).map(|a| a >= 0.5),
-        fuel_gps: get(Channel::FuelRate),
+    let mut x = Inputs::default();
+    for ch in Channel::ALL {
+        set_input(&mut x, ch, vals[ch.index()]);
+    }
+    x
+}
+
+/// Sets the input of channel `ch` from its value `v` in the channel's canonical unit (`None`:
+/// none, which for speed is a standstill); [`inputs_from_canonical`] channel by channel, so
+/// that the resampler updates only the channels a trace has.
+#[inline]
+fn set_input(x: &mut Inputs, ch: Channel, v: Option<f64>) {
+    match ch {
+        Channel::Speed => x.speed_mps = v.unwrap_or(0.0).max(0.0) / 3.6,
+        Channel::EngineRpm => x.engine_rpm = v,
+        Channel::Pedal => x.pedal_pct = v,
+        Channel::Gear => x.gear = v.map(|g| g.round().clamp(0.0, 12.0) as u8),
+        Channel::EngineTorque => x.engine_torque_nm = v,
+        Channel::Coolant => x.coolant_c = v,
+        Channel::Oil => x.oil_c = v,
+        Channel::TransOil => x.trans_oil_c = v,
+        Channel::Catalyst => x.catalyst_c = v,
+        Channel::Ambient => x.ambient_c = v,
+        Channel::Baro => x.baro_pa = v.map(|k| k * 1000.0),
+        Channel::Elevation => x.elevation_m = v,
+        Channel::Grade => x.grade = v.map(|g| g / 100.0),
+        Channel::AcOn => x.ac_on = v.map(|a| a >= 0.5),
+        Channel::FuelRate => x.fuel_gps = v,
     }
 }
 
