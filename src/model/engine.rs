@@ -280,7 +280,7 @@ pub struct EngineOut {
 
 /// Engine on one step: brake power demand P_b (W) at speed ω (rad/s), with the friction curve
 /// of this step's oil viscosity; `fuel_per_indicated` is enrich/η_i, computed once per step.
-#[inline]
+#[inline(always)]
 pub fn engine(
     e: &Engine,
     brake_power_w: f64,

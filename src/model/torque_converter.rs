@@ -129,7 +129,7 @@ impl Converter {
 
     /// The converter on one step, from the turbine speed ω_t (rad/s), its inverse (1/ω_t, zero
     /// at standstill) and the turbine power P_t (W).
-    #[inline]
+    #[inline(always)]
     pub fn run(
         &self,
         turbine_speed_rad_s: f64,
