@@ -40,7 +40,7 @@ pub(super) struct Warmth {
 impl Warmth {
     /// The warmth of thermal state `th`; `viscosity` follows the oil from step to step and is
     /// created when the engine-thermal effect first needs it.
-    #[inline]
+    #[inline(always)]
     pub fn of(
         v: &Vehicle,
         d: &Derived,
@@ -103,7 +103,7 @@ impl Shifts {
     /// Advances both schedules by `dt` at speed `v1` and load fraction `load`, the modelled one
     /// at cold fraction `trans_cold`. From one state (the usual case) both advance in one pass;
     /// they part only around an upshift that cold oil delays.
-    #[inline]
+    #[inline(always)]
     pub fn advance(
         &mut self,
         v: &Vehicle,

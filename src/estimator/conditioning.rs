@@ -65,7 +65,7 @@ impl Conditioning {
 
     /// The road conditions of a step of `ds` metres: mass, grade, air density and head wind,
     /// each the baseline's where its effect is off.
-    #[inline]
+    #[inline(always)]
     pub fn road(
         &mut self,
         v: &Vehicle,
