@@ -171,7 +171,7 @@ impl<'a> Contexts<'a> {
     }
 
     /// The context in `gear` at transmission cold fraction `cold`.
-    #[inline]
+    #[inline(always)]
     pub fn at(&self, gear: u8, cold: f64) -> ChainContext {
         let wt = input_speed_rad_s(self.v, self.k, self.mean_v, gear, self.load);
         ChainContext {

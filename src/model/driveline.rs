@@ -289,7 +289,7 @@ pub fn shift(
 /// [`shift`] gives at that fraction: the estimator advances the modelled schedule and the
 /// hot-oil one (for the transmission attribution) from the same state on most steps, and the
 /// two differ only in the upshift speed, n_up·(1 + k_cold·x).
-#[inline]
+#[inline(always)]
 pub fn shift_at_colds<const N: usize>(
     vehicle: &Vehicle,
     k: &DrivelineConstants,

@@ -156,6 +156,7 @@ pub fn gear_agrees(
 /// redline at this speed is replaced by the lowest gear that does not ([`within_redline`]) and
 /// flagged; a CVT's drive is "gear" 1.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub fn gear_for_step(
     vehicle: &Vehicle,
     k: &DrivelineConstants,
