@@ -94,7 +94,8 @@ pub struct TripStats {
 }
 
 impl TripStats {
-    /// Adds one step of `dt_s`.
+    /// Adds one step of `dt_s`. Inlined: the replay loop calls it every step.
+    #[inline]
     pub fn record(&mut self, r: &StreamRecord, dt_s: f64) {
         let e = &r.estimate;
         self.steps += 1;

@@ -113,7 +113,13 @@ impl Shifts {
         trans_cold: f64,
         dt: f64,
     ) {
-        if self.hot == self.modelled {
+        if self.hot == self.modelled && trans_cold == 0.0 {
+            // Warm oil: the modelled schedule is the hot one (n_up·(1 + k_cold·0)), so one
+            // pass gives both (most steps of a trip once the box is warm).
+            let [next] = shift_at_colds(v, k, self.modelled, v1, load, [0.0], dt);
+            self.modelled = next;
+            self.hot = next;
+        } else if self.hot == self.modelled {
             let [modelled, hot] =
                 shift_at_colds(v, k, self.modelled, v1, load, [trans_cold, 0.0], dt);
             self.modelled = modelled;
