@@ -334,7 +334,7 @@ pub fn shift_at_colds<const N: usize>(
 
 /// The stepped schedule of [`shift_at_colds`] from the state `next` (gear clamped, dwell
 /// advanced), before the redline check.
-#[inline]
+#[inline(always)]
 fn shift_stepped<const N: usize>(
     vehicle: &Vehicle,
     k: &DrivelineConstants,
