@@ -39,7 +39,9 @@ pub(super) struct Warmth {
 
 impl Warmth {
     /// The warmth of thermal state `th`; `viscosity` follows the oil from step to step and is
-    /// created when the engine-thermal effect first needs it.
+    /// created when the engine-thermal effect first needs it. Always inlined, as the other
+    /// parts of the step called once a step: out of line each call passed its inputs and its
+    /// result through memory.
     #[inline(always)]
     pub fn of(
         v: &Vehicle,
@@ -102,7 +104,8 @@ pub(super) struct Shifts {
 impl Shifts {
     /// Advances both schedules by `dt` at speed `v1` and load fraction `load`, the modelled one
     /// at cold fraction `trans_cold`. From one state (the usual case) both advance in one pass;
-    /// they part only around an upshift that cold oil delays.
+    /// they part only around an upshift that cold oil delays, and with warm oil they are one.
+    /// Always inlined (once a step).
     #[inline(always)]
     pub fn advance(
         &mut self,
@@ -176,7 +179,8 @@ impl<'a> Contexts<'a> {
         gear > 0 && locked_up(self.v, gear, self.mean_v, cold)
     }
 
-    /// The context in `gear` at transmission cold fraction `cold`.
+    /// The context in `gear` at transmission cold fraction `cold`. Always inlined (the
+    /// estimate's and the transmission lane's contexts, every step).
     #[inline(always)]
     pub fn at(&self, gear: u8, cold: f64) -> ChainContext {
         let wt = input_speed_rad_s(self.v, self.k, self.mean_v, gear, self.load);

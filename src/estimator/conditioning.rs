@@ -64,7 +64,7 @@ impl Conditioning {
     }
 
     /// The road conditions of a step of `ds` metres: mass, grade, air density and head wind,
-    /// each the baseline's where its effect is off.
+    /// each the baseline's where its effect is off. Always inlined (once a step).
     #[inline(always)]
     pub fn road(
         &mut self,

@@ -288,7 +288,9 @@ pub fn shift(
 /// [`shift`] from one state at several cold fractions at once, each result exactly what
 /// [`shift`] gives at that fraction: the estimator advances the modelled schedule and the
 /// hot-oil one (for the transmission attribution) from the same state on most steps, and the
-/// two differ only in the upshift speed, n_up·(1 + k_cold·x).
+/// two differ only in the upshift speed, n_up·(1 + k_cold·x). Always inlined, with
+/// [`shift_stepped`]: the step runs it every step, and out of line the two calls cost about
+/// 15 M instructions of a UDDS×10 replay.
 #[inline(always)]
 pub fn shift_at_colds<const N: usize>(
     vehicle: &Vehicle,
@@ -333,7 +335,7 @@ pub fn shift_at_colds<const N: usize>(
 }
 
 /// The stepped schedule of [`shift_at_colds`] from the state `next` (gear clamped, dwell
-/// advanced), before the redline check.
+/// advanced), before the redline check. Always inlined (see [`shift_at_colds`]).
 #[inline(always)]
 fn shift_stepped<const N: usize>(
     vehicle: &Vehicle,

@@ -280,6 +280,9 @@ pub struct EngineOut {
 
 /// Engine on one step: brake power demand P_b (W) at speed ω (rad/s), with the friction curve
 /// of this step's oil viscosity; `fuel_per_indicated` is enrich/η_i, computed once per step.
+/// Always inlined: every chain of the step and the engine-only lanes evaluate it, and out of
+/// line each call passed its inputs and its result through memory (with the converter and the
+/// thermal step, about 23 M instructions of a UDDS×10 replay's 278 M in the step).
 #[inline(always)]
 pub fn engine(
     e: &Engine,

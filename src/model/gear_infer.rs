@@ -154,7 +154,7 @@ pub fn gear_agrees(
 /// measured engine speed ([`gear_agrees`]), else the inferred one; else the model's. In
 /// simulation mode the model's. A logged or inferred gear that would turn the engine above the
 /// redline at this speed is replaced by the lowest gear that does not ([`within_redline`]) and
-/// flagged; a CVT's drive is "gear" 1.
+/// flagged; a CVT's drive is "gear" 1. Always inlined: the step calls it once a step.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn gear_for_step(

@@ -139,7 +139,8 @@ pub fn thermostat_opening(p: &Thermal, r: &ThermalReciprocals, coolant_c: f64) -
 
 /// Advances the nodes by dt (s); returns the new state and the heat rejected. Each node moves
 /// by dθ = dt·(heat in − heat out)/C, written with the reciprocals `r` of the capacitances.
-/// Inlined: the estimator calls it once a step, and a call would pass its inputs through memory.
+/// Always inlined: the estimator calls it once a step, and a call passed its inputs through
+/// memory.
 #[inline(always)]
 pub fn step(
     p: &Thermal,

@@ -128,7 +128,8 @@ impl Converter {
     }
 
     /// The converter on one step, from the turbine speed ω_t (rad/s), its inverse (1/ω_t, zero
-    /// at standstill) and the turbine power P_t (W).
+    /// at standstill) and the turbine power P_t (W). Always inlined: each chain of the step
+    /// runs it (up to four a step), and a call passed its result through memory.
     #[inline(always)]
     pub fn run(
         &self,
