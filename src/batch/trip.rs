@@ -78,19 +78,41 @@ pub struct TripRow {
 }
 
 /// The sums a [`TripRow`] is made of, fed one record per step.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct TripStats {
     steps: u64,
     effect_g: [f64; EFFECT_COUNT],
     ambient_sum_c: f64,
-    ambient_min_c: Option<f64>,
-    ambient_max_c: Option<f64>,
+    /// Lowest and highest ambient so far (°C), NaN before the first step: `f64::min` and
+    /// `f64::max` return the other operand of a NaN, so the first step's ambient replaces it
+    /// and the running bound needs no `Option` (a tag test and store a step each).
+    ambient_min_c: f64,
+    ambient_max_c: f64,
     density_sum: f64,
     start_coolant_c: Option<f64>,
     start_coolant_measured_c: Option<f64>,
     climb_m: f64,
     ac_steps: u64,
     speed_sum_mps: f64,
+}
+
+impl Default for TripStats {
+    /// No step yet.
+    fn default() -> Self {
+        TripStats {
+            steps: 0,
+            effect_g: [0.0; EFFECT_COUNT],
+            ambient_sum_c: 0.0,
+            ambient_min_c: f64::NAN,
+            ambient_max_c: f64::NAN,
+            density_sum: 0.0,
+            start_coolant_c: None,
+            start_coolant_measured_c: None,
+            climb_m: 0.0,
+            ac_steps: 0,
+            speed_sum_mps: 0.0,
+        }
+    }
 }
 
 impl TripStats {
@@ -103,14 +125,8 @@ impl TripStats {
             *sum += g * dt_s;
         }
         self.ambient_sum_c += e.ambient_c;
-        self.ambient_min_c = Some(
-            self.ambient_min_c
-                .map_or(e.ambient_c, |m| m.min(e.ambient_c)),
-        );
-        self.ambient_max_c = Some(
-            self.ambient_max_c
-                .map_or(e.ambient_c, |m| m.max(e.ambient_c)),
-        );
+        self.ambient_min_c = self.ambient_min_c.min(e.ambient_c);
+        self.ambient_max_c = self.ambient_max_c.max(e.ambient_c);
         self.density_sum += e.air_density_kg_m3;
         self.start_coolant_c.get_or_insert(e.modelled.coolant_c);
         if self.start_coolant_measured_c.is_none() {
@@ -129,8 +145,8 @@ impl TripStats {
             summary,
             effect_fuel_g: EffectTotals(self.effect_g),
             ambient_mean_c: mean(self.ambient_sum_c),
-            ambient_min_c: self.ambient_min_c,
-            ambient_max_c: self.ambient_max_c,
+            ambient_min_c: (self.steps > 0).then_some(self.ambient_min_c),
+            ambient_max_c: (self.steps > 0).then_some(self.ambient_max_c),
             air_density_mean_kg_m3: mean(self.density_sum),
             start_coolant_c: self.start_coolant_c,
             start_coolant_measured_c: self.start_coolant_measured_c,
@@ -176,6 +192,66 @@ pub fn write_parquet<W: Write + Send>(rows: &[TripRow], out: W) -> Result<W, Tab
         t.push(row)?;
     }
     t.finish()
+}
+
+#[cfg(test)]
+mod stats_tests {
+    use super::*;
+    use crate::estimator::{Estimator, EstimatorConfig, Inputs};
+    use crate::signals::channel::CHANNEL_COUNT;
+
+    /// The ambient bounds are the lowest and highest ambient of the steps, whichever step has
+    /// them (the first included), and absent before any step: what the `Option` form gave.
+    #[test]
+    fn ambient_bounds_are_the_steps_lowest_and_highest() {
+        assert_eq!(
+            TripStats::default()
+                .row(Summary::default(), &RunSettings::default_for_test())
+                .ambient_min_c,
+            None
+        );
+        let v = crate::model::Vehicle::from_toml(
+            include_str!("../../config/vehicles/ford-fusion-2011.toml"),
+            "fusion",
+        )
+        .unwrap();
+        for ambients in [[10.0, 5.0, 12.0], [3.0, 8.0, 4.0], [-7.0, -7.0, -9.5]] {
+            let mut est = Estimator::new(&v, EstimatorConfig::default());
+            let mut stats = TripStats::default();
+            for (i, a) in ambients.iter().enumerate() {
+                let x = Inputs {
+                    speed_mps: 10.0,
+                    ambient_c: Some(*a),
+                    ..Inputs::default()
+                };
+                let r = StreamRecord {
+                    time_s: i as f64 * 0.1,
+                    unix_time_s: None,
+                    estimate: est.step(&x, 0.1),
+                    ages_s: [None; CHANNEL_COUNT],
+                };
+                stats.record(&r, 0.1);
+            }
+            let row = stats.row(Summary::default(), &RunSettings::default_for_test());
+            let lo = ambients.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = ambients.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            assert_eq!((row.ambient_min_c, row.ambient_max_c), (Some(lo), Some(hi)));
+        }
+    }
+
+    impl RunSettings {
+        /// Settings for a test row.
+        fn default_for_test() -> Self {
+            RunSettings {
+                mode: "observer".into(),
+                default_ambient_c: 20.0,
+                start_c: None,
+                effects_on: String::new(),
+                baseline: false,
+                fueltwin_version: "0".into(),
+            }
+        }
+    }
 }
 
 #[cfg(all(test, feature = "parquet"))]
