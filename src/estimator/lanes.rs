@@ -220,7 +220,12 @@ fn transmission_thermal_lane(s: &Step) -> Option<f64> {
     // warm oil closes it at its nominal speed.
     let ci = if s.gear_measured || s.hot_gear == ctx.gear {
         ChainContext {
-            locked: s.contexts.locked(ctx.gear, 0.0),
+            // With warm oil (cold fraction 0) the estimate's lock-up is already warm oil's.
+            locked: if s.warmth.trans_cold == 0.0 {
+                ctx.locked
+            } else {
+                s.contexts.locked(ctx.gear, 0.0)
+            },
             ..*ctx
         }
     } else {
