@@ -39,8 +39,10 @@ pub(super) struct Warmth {
 
 impl Warmth {
     /// The warmth of thermal state `th`; `viscosity` follows the oil from step to step and is
-    /// created when the engine-thermal effect first needs it.
-    #[inline]
+    /// created when the engine-thermal effect first needs it. Always inlined, as the other
+    /// parts of the step called once a step: out of line each call passed its inputs and its
+    /// result through memory.
+    #[inline(always)]
     pub fn of(
         v: &Vehicle,
         d: &Derived,
@@ -102,8 +104,9 @@ pub(super) struct Shifts {
 impl Shifts {
     /// Advances both schedules by `dt` at speed `v1` and load fraction `load`, the modelled one
     /// at cold fraction `trans_cold`. From one state (the usual case) both advance in one pass;
-    /// they part only around an upshift that cold oil delays.
-    #[inline]
+    /// they part only around an upshift that cold oil delays, and with warm oil they are one.
+    /// Always inlined (once a step).
+    #[inline(always)]
     pub fn advance(
         &mut self,
         v: &Vehicle,
@@ -113,7 +116,13 @@ impl Shifts {
         trans_cold: f64,
         dt: f64,
     ) {
-        if self.hot == self.modelled {
+        if self.hot == self.modelled && trans_cold == 0.0 {
+            // Warm oil: the modelled schedule is the hot one (n_up·(1 + k_cold·0)), so one
+            // pass gives both (most steps of a trip once the box is warm).
+            let [next] = shift_at_colds(v, k, self.modelled, v1, load, [0.0], dt);
+            self.modelled = next;
+            self.hot = next;
+        } else if self.hot == self.modelled {
             let [modelled, hot] =
                 shift_at_colds(v, k, self.modelled, v1, load, [trans_cold, 0.0], dt);
             self.modelled = modelled;
@@ -170,8 +179,9 @@ impl<'a> Contexts<'a> {
         gear > 0 && locked_up(self.v, gear, self.mean_v, cold)
     }
 
-    /// The context in `gear` at transmission cold fraction `cold`.
-    #[inline]
+    /// The context in `gear` at transmission cold fraction `cold`. Always inlined (the
+    /// estimate's and the transmission lane's contexts, every step).
+    #[inline(always)]
     pub fn at(&self, gear: u8, cold: f64) -> ChainContext {
         let wt = input_speed_rad_s(self.v, self.k, self.mean_v, gear, self.load);
         ChainContext {

@@ -64,8 +64,8 @@ impl Conditioning {
     }
 
     /// The road conditions of a step of `ds` metres: mass, grade, air density and head wind,
-    /// each the baseline's where its effect is off.
-    #[inline]
+    /// each the baseline's where its effect is off. Always inlined (once a step).
+    #[inline(always)]
     pub fn road(
         &mut self,
         v: &Vehicle,
