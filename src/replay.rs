@@ -165,18 +165,18 @@ pub fn replay_trace(
     replay_trace_with(trace, vehicle, opts, true, sink)
 }
 
-/// As [`replay_trace`], with the wind band worked out or not (`wind_band`; see
-/// [`Estimator::set_wind_band`]): a caller whose sink reads only the summary's fields leaves it
-/// out, and its records carry (NaN, NaN) there.
+/// As [`replay_trace`], with the fields only a stream reads worked out or not
+/// (`stream_fields`; see [`Estimator::set_stream_fields`]): a caller whose sink reads only the
+/// summary's fields leaves them out, and its records carry NaN or `None` there.
 pub fn replay_trace_with(
     trace: &Trace,
     vehicle: &Vehicle,
     opts: &ReplayOptions,
-    wind_band: bool,
+    stream_fields: bool,
     mut sink: impl FnMut(&StreamRecord),
 ) -> Summary {
     let mut est = Estimator::new(vehicle, opts.config);
-    est.set_wind_band(wind_band);
+    est.set_stream_fields(stream_fields);
     let mut s = Summary::start(&trace.origin, vehicle, trace.warning_count);
     let mut ticks = trace.ticks(STEP_S, opts.stale_after_s);
     // One record for the whole trip, its parts written in place every step: the tick's ages

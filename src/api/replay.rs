@@ -218,9 +218,10 @@ impl Replay {
         let mut records = Vec::new();
         let mut stats = TripStats::default();
         let mut err: Option<anyhow::Error> = None;
-        // The wind band is in the records and the stream, not in the trip's row.
-        let wind_band = self.keep_records || file.is_some();
-        let mut s = replay_trace_with(trace, &self.vehicle, &self.opts, wind_band, |r| {
+        // The wind band, the running mpg and the load are in the records and the stream, not
+        // in the trip's row (`TripStats` and the summary read none of them).
+        let stream_fields = self.keep_records || file.is_some();
+        let mut s = replay_trace_with(trace, &self.vehicle, &self.opts, stream_fields, |r| {
             stats.record(r, STEP_S);
             if err.is_some() {
                 return;

@@ -225,9 +225,10 @@ pub struct Estimator {
     /// Totals of the engine-side prediction: (engine-side fuel over the steps with torque,
     /// measured and engine-side fuel over the steps with torque and a measurement) (g).
     engine_side_totals: (f64, f64, f64),
-    /// Whether the step works out [`Estimate::wind_band_gps`] (two of the step's powertrain
-    /// evaluations); see [`Estimator::set_wind_band`].
-    wind_band: bool,
+    /// Whether the step works out the fields only a reader of the estimates reads (the wind
+    /// band, two of the step's powertrain evaluations; the trip's mpg; the load); see
+    /// [`Estimator::set_stream_fields`].
+    stream_fields: bool,
 }
 
 /// The trip's running totals.
@@ -279,17 +280,20 @@ impl Estimator {
             cabin_c: config.default_ambient_c,
             totals: Totals::default(),
             engine_side_totals: (0.0, 0.0, 0.0),
-            wind_band: true,
+            stream_fields: true,
         }
     }
 
-    /// Whether each step works out the wind band ([`Estimate::wind_band_gps`], on by default).
-    /// Only a reader of the estimates themselves reads the band (the stream, the daemon, the
-    /// terminal view); a replay that keeps only the trip's summary turns it off and saves two
-    /// of the step's powertrain evaluations, every other field bit for bit the same (nothing
-    /// else depends on the band). Off, the band is (NaN, NaN): not worked out.
-    pub fn set_wind_band(&mut self, on: bool) {
-        self.wind_band = on;
+    /// Whether each step works out the fields only a reader of the estimates themselves reads
+    /// (on by default): the wind band ([`Estimate::wind_band_gps`]), the trip's fuel economy so
+    /// far ([`Estimate::mpg_predicted`], [`Estimate::mpg_measured`]) and the load
+    /// ([`Estimate::load_pct`]). The stream, the daemon and the terminal view read them; a replay
+    /// that keeps only the trip's summary (whose totals read none of them) turns them off and
+    /// saves two of the step's powertrain evaluations, two divisions and a full-load curve,
+    /// every other field bit for bit the same (nothing else depends on them). Off, the band is
+    /// (NaN, NaN), the mpg `None` and the load NaN: not worked out.
+    pub fn set_stream_fields(&mut self, on: bool) {
+        self.stream_fields = on;
     }
 
     /// The vehicle this estimator runs.
@@ -442,7 +446,7 @@ impl Estimator {
             fuel_gps,
             gear_measured: (observer && x.gear.is_some()) || gear_used != gear_model,
             hot_gear: self.shifts.hot.gear,
-            wind_band: self.wind_band,
+            wind_band: self.stream_fields,
         });
 
         // The engine side: measured torque at the measured (else the modelled) engine speed,
@@ -501,7 +505,16 @@ impl Estimator {
         self.prev_speed_mps = v1;
         self.totals.add(dt, ds, fuel_gps, measured);
         let t = &self.totals;
-        let pmax = max_power_w(&v.engine, &d.engine, out.engine_speed_rad_s).max(1.0);
+        let (mpg_predicted, mpg_measured, load_pct) = if self.stream_fields {
+            let pmax = max_power_w(&v.engine, &d.engine, out.engine_speed_rad_s).max(1.0);
+            (
+                d.mpg(t.distance_m, t.fuel_predicted_g),
+                d.mpg(t.distance_matched_m, t.fuel_measured_g),
+                (100.0 * out.brake_w / pmax).clamp(0.0, 100.0),
+            )
+        } else {
+            (None, None, f64::NAN)
+        };
         Estimate {
             elapsed_s: t.elapsed_s,
             speed_mps: v1,
@@ -512,8 +525,8 @@ impl Estimator {
             fuel_measured_g: t.fuel_measured_g,
             fuel_predicted_matched_g: t.fuel_predicted_matched_g,
             distance_m: t.distance_m,
-            mpg_predicted: d.mpg(t.distance_m, t.fuel_predicted_g),
-            mpg_measured: d.mpg(t.distance_matched_m, t.fuel_measured_g),
+            mpg_predicted,
+            mpg_measured,
             modelled,
             measured_coolant_c: x.coolant_c,
             measured_oil_c: x.oil_c,
@@ -529,7 +542,7 @@ impl Estimator {
                 ..out.bounds
             },
             locked_up: ctx.locked,
-            load_pct: (100.0 * out.brake_w / pmax).clamp(0.0, 100.0),
+            load_pct,
             effect_fuel_gps,
             wind_band_gps,
             ambient_c,
