@@ -196,15 +196,14 @@ pub fn replay_trace_with(
     loop {
         s.record(rec.time_s, &rec.estimate, STEP_S);
         sink(&rec);
-        // The tick is read where it was returned (a binding by value copied its ~240 bytes
-        // of inputs out of the returned option every step).
-        let next = ticks.next_into(&mut rec.ages_s);
-        let Some((time_s, inputs)) = &next else {
+        // The tick's inputs are read where the resampler keeps them (a copy of their ~240
+        // bytes every step was about 1 % of a whole replay).
+        let Some(time_s) = ticks.advance(&mut rec.ages_s) else {
             break;
         };
-        rec.time_s = *time_s;
+        rec.time_s = time_s;
         rec.unix_time_s = trace.start_unix_s.map(|u| u + time_s);
-        est.step_into(inputs, STEP_S, &mut rec.estimate);
+        est.step_into(ticks.inputs(), STEP_S, &mut rec.estimate);
     }
     s.close();
     s

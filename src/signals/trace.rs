@@ -211,6 +211,21 @@ impl Ticks<'_> {
         &mut self,
         ages_s: &mut [Option<f64>; CHANNEL_COUNT],
     ) -> Option<(f64, Inputs)> {
+        let t = self.advance(ages_s)?;
+        Some((t, self.inputs))
+    }
+
+    /// The tick's inputs after [`Ticks::advance`].
+    #[inline]
+    pub fn inputs(&self) -> &Inputs {
+        &self.inputs
+    }
+
+    /// [`Ticks::next_into`] without copying the inputs out: the next tick's time (s), its
+    /// inputs then read in place with [`Ticks::inputs`] (the replay loop's way: a copy of the
+    /// ~240 bytes of inputs every step was about 1 % of a whole replay).
+    #[inline]
+    pub fn advance(&mut self, ages_s: &mut [Option<f64>; CHANNEL_COUNT]) -> Option<f64> {
         let t = self.t0 + self.k as f64 * self.dt;
         if t > self.t1 + 1e-9 {
             return None;
@@ -264,7 +279,7 @@ impl Ticks<'_> {
             vals[i] = Some(v);
             set_input(inputs, ch, vals[i]);
         }
-        Some((t, *inputs))
+        Some(t)
     }
 }
 
