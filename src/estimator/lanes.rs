@@ -6,7 +6,7 @@
 //! loop of the inlined chain, so their independent divisions overlap. A/C changes only the
 //! accessory load on the crankshaft, after the converter, so its lane re-runs only the engine.
 //! The thermal lanes change the driveline and engine and run the whole chain. The wind band's
-//! two lanes run only while a reader reads the band ([`super::Estimator::set_wind_band`]).
+//! two lanes run only while a reader reads the band ([`super::Estimator::set_stream_fields`]).
 //!
 //! Each effect's switch is tested directly (not by looping over `Effect::ALL` and matching), so
 //! the step runs only the code of the effects that are on.
@@ -47,7 +47,7 @@ pub(super) struct Step<'a> {
     pub gear_measured: bool,
     /// Gear of the warm-oil shift schedule.
     pub hot_gear: u8,
-    /// Run the wind band's two lanes (see [`super::Estimator::set_wind_band`]).
+    /// Run the wind band's two lanes (see [`super::Estimator::set_stream_fields`]).
     pub wind_band: bool,
 }
 

@@ -212,12 +212,19 @@ fn read_csv_with<R: std::io::Read>(
             );
         }
     }
-    // The plain path's columns: (channel, field, conversion, header, valid range).
-    let plain_cols: Vec<(Channel, usize, Affine, &str, (f64, f64))> = cols
+    let plain_cols: Vec<PlainColumn> = cols
         .iter()
-        .filter_map(|&(ch, idx, conv, header)| Some((ch?, idx, conv, header, ch?.valid_range())))
+        .filter_map(|&(ch, field, conv, header)| {
+            Some(PlainColumn {
+                ch: ch?,
+                field,
+                conv,
+                header,
+                range: ch?.valid_range(),
+            })
+        })
         .collect();
-    let read_cols = plain_cols.iter().map(|c| c.1);
+    let read_cols = plain_cols.iter().map(|c| c.field);
     let mut plain = PlainRows::plan(
         headers.len(),
         std::iter::once(time_idx).chain(read_cols),
@@ -243,8 +250,15 @@ fn read_csv_with<R: std::io::Read>(
                 }
                 last_t = t;
                 trace.rows += 1;
-                for &(ch, idx, conv, header, (lo, hi)) in &plain_cols {
-                    let v = p.value(idx);
+                for &PlainColumn {
+                    ch,
+                    field,
+                    conv,
+                    header,
+                    range: (lo, hi),
+                } in &plain_cols
+                {
+                    let v = p.value(field);
                     if v.is_nan() {
                         // An empty cell: no sample of this column in this row.
                         continue;
@@ -319,6 +333,17 @@ fn read_csv_with<R: std::io::Read>(
     }
     long_format::apply_limits(&mut trace, map);
     Ok(trace)
+}
+
+/// A column the plain-row path reads: its channel, its field in the row, its conversion to the
+/// channel's unit, its header (for warnings) and the channel's valid range, looked up once.
+#[derive(Clone, Copy)]
+struct PlainColumn<'a> {
+    ch: Channel,
+    field: usize,
+    conv: Affine,
+    header: &'a str,
+    range: (f64, f64),
 }
 
 /// The warning for a row at `line` whose time `t` does not come after the one before (s).
