@@ -214,43 +214,44 @@ pub fn replay_trace_with(
 /// shared by every log and thread. Lazy because the built-in map parses its DBC files, 7.5 M
 /// instructions that a replay of CSV files (1.7 % of a 10 Hz hour's replay) never needed.
 #[derive(Debug)]
-pub struct SignalMap {
-    map: std::sync::OnceLock<std::sync::Arc<crate::decoder::CanMap>>,
-    /// The vehicle the built-in map is made for; `None` for a given map.
-    vehicle: Option<Box<Vehicle>>,
+pub enum SignalMap {
+    /// A map made already.
+    Given(std::sync::Arc<crate::decoder::CanMap>),
+    /// The built-in map for the vehicle, made on first use.
+    Builtin {
+        vehicle: Box<Vehicle>,
+        map: std::sync::OnceLock<std::sync::Arc<crate::decoder::CanMap>>,
+    },
 }
 
 impl SignalMap {
     /// A map made already.
     pub fn given(map: crate::decoder::CanMap) -> Self {
-        SignalMap {
-            map: std::sync::OnceLock::from(std::sync::Arc::new(map)),
-            vehicle: None,
-        }
+        SignalMap::Given(std::sync::Arc::new(map))
     }
 
     /// The built-in map for `vehicle`, made on first use.
     pub fn builtin(vehicle: &Vehicle) -> Self {
-        SignalMap {
+        SignalMap::Builtin {
+            vehicle: Box::new(vehicle.clone()),
             map: std::sync::OnceLock::new(),
-            vehicle: Some(Box::new(vehicle.clone())),
         }
     }
 
     /// The map, made now if it is the built-in one and not made yet (two threads asking at once
     /// may both make it; one is kept: the same map).
     pub fn get(&self) -> anyhow::Result<&std::sync::Arc<crate::decoder::CanMap>> {
-        if let Some(m) = self.map.get() {
-            return Ok(m);
+        match self {
+            SignalMap::Given(m) => Ok(m),
+            SignalMap::Builtin { vehicle, map } => {
+                if let Some(m) = map.get() {
+                    return Ok(m);
+                }
+                let mut made = crate::config::daemon::builtin_map(vehicle)?;
+                made.set_vehicle(vehicle);
+                Ok(map.get_or_init(|| std::sync::Arc::new(made)))
+            }
         }
-        let mut made = match &self.vehicle {
-            Some(v) => crate::config::daemon::builtin_map(v)?,
-            None => anyhow::bail!("internal: a given signal map is missing"),
-        };
-        if let Some(v) = &self.vehicle {
-            made.set_vehicle(v);
-        }
-        Ok(self.map.get_or_init(|| std::sync::Arc::new(made)))
     }
 }
 

@@ -72,57 +72,67 @@ const EXACT_POWERS_OF_TEN: [f64; 23] = [
 /// The common case of [`parse_number`] without the general parser: `[+-]digits[.digits]`
 /// (the point a comma where `decimal_comma`) in at most 19 bytes after the sign, with a value
 /// below 2^53; `None` for anything else, which the general parser takes.
+#[inline]
+fn parse_plain_decimal(s: &[u8], decimal_comma: bool) -> Option<f64> {
+    scan_plain_decimal(s, decimal_comma)
+        .filter(|&(_, n)| n == s.len())
+        .map(|(v, _)| v)
+}
+
+/// The plain decimal at the start of `s`: its value and its length in bytes, what follows it
+/// left to the caller (the whole cell for [`parse_plain_decimal`], a delimiter or the line end
+/// for the one-pass row reader, [`crate::signals::plain_rows`]). `[+-]digits[.digits]` (the
+/// point a comma where `decimal_comma`) in at most 19 bytes after the sign, with a value below
+/// 2^53; `None` where `s` does not start with one.
 ///
 /// The value is `m / 10^k` with the digits as the integer m and k digits after the point:
 /// both exact in an `f64` within those bounds (k ≤ 18), so the one division rounds
 /// correctly, giving the same bits as `str::parse` (tested against it). A logger's CSV is
 /// nearly all such cells, and this is a few times quicker than the general parser on them.
-#[inline]
-fn parse_plain_decimal(s: &[u8], decimal_comma: bool) -> Option<f64> {
-    let (neg, s) = match s.split_first() {
-        Some((b'-', rest)) => (true, rest),
-        Some((b'+', rest)) => (false, rest),
-        _ => (false, s),
+#[inline(always)]
+pub(crate) fn scan_plain_decimal(s: &[u8], decimal_comma: bool) -> Option<(f64, usize)> {
+    let (neg, body) = match s.first() {
+        Some(b'-') => (true, 1),
+        Some(b'+') => (false, 1),
+        _ => (false, 0),
     };
-    if s.len() > 19 {
+    // One pass: the digits before the point into m, then the point (at most one), then the
+    // digits after it. Two loops, so that a digit costs no test of whether the point has been
+    // seen; wrapping, as more than 19 digits are refused after the run.
+    let mut i = body;
+    let mut m = digit_run(s, &mut i, 0);
+    let mut k = 0;
+    let mut point = false;
+    if let Some(&b) = s.get(i) {
+        if b == b'.' || (decimal_comma && b == b',') {
+            point = true;
+            i += 1;
+            let from = i;
+            m = digit_run(s, &mut i, m);
+            k = i - from;
+        }
+    }
+    let len = i - body;
+    if len > 19 || len == usize::from(point) || m >= 1 << 53 {
         return None;
     }
-    // One pass: the digits before the point into m, then the point (at most one), then the
-    // digits after it; anything else refused. Two loops, so that a digit costs no test of
-    // whether the point has been seen.
-    let mut m: u64 = 0;
-    let mut i = 0;
-    while let Some(&b) = s.get(i) {
+    let v = m as f64 / EXACT_POWERS_OF_TEN[k];
+    Some((if neg { -v } else { v }, i))
+}
+
+/// The run of decimal digits at `s[*i..]` appended to `m` (m·10^n + the digits as an integer,
+/// wrapping), `*i` moved past them.
+#[inline(always)]
+fn digit_run(s: &[u8], i: &mut usize, mut m: u64) -> u64 {
+    while let Some(&b) = s.get(*i) {
         let d = b.wrapping_sub(b'0');
         if d > 9 {
             break;
         }
-        m = m * 10 + u64::from(d);
-        i += 1;
+        m = m.wrapping_mul(10).wrapping_add(u64::from(d));
+        *i += 1;
     }
-    let mut k = 0;
-    let mut point = false;
-    if let Some(&b) = s.get(i) {
-        if !(b == b'.' || (decimal_comma && b == b',')) {
-            return None;
-        }
-        point = true;
-        let f = i + 1;
-        for &b in &s[f..] {
-            let d = b.wrapping_sub(b'0');
-            if d > 9 {
-                return None;
-            }
-            m = m * 10 + u64::from(d);
-        }
-        k = s.len() - f;
-    }
-    let digits = s.len() - usize::from(point);
-    if digits == 0 || m >= 1 << 53 {
-        return None;
-    }
-    let v = m as f64 / EXACT_POWERS_OF_TEN[k];
-    Some(if neg { -v } else { v })
+    m
 }
 
 /// Where `want` is among `headers`: the exact header, else one that adds the unit in

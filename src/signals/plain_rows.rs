@@ -12,6 +12,8 @@
 //! always has, with every warning it gives. So the two paths give the same trace, bit for bit
 //! (tested against the general path alone in `csv_input`).
 
+use crate::signals::long_format::scan_plain_decimal;
+
 /// The plan for a file's plain rows: which fields are read, and their values in the row read
 /// last.
 #[derive(Debug, Clone)]
@@ -24,30 +26,6 @@ pub(crate) struct PlainRows {
     /// Longest line (bytes, without its line end) the general path accepts: a longer one is
     /// left to it, to stop reading as it does.
     max_line: usize,
-}
-
-/// Powers of ten that an `f64` holds exactly (10^0 to 10^19: a plain cell has at most 19
-/// digits).
-const EXACT_POWERS_OF_TEN: [f64; 20] = [
-    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
-    1e17, 1e18, 1e19,
-];
-
-/// The run of decimal digits at `bytes[*i..]` appended to `m` (m·10^n + the digits as an
-/// integer, wrapping: the caller refuses more than 19 digits), `*i` moved past them. (A byte
-/// loop: eight bytes at a time measured no quicker on cells of one to eight digits, as a
-/// logger's are.)
-#[inline(always)]
-fn digits(bytes: &[u8], i: &mut usize, mut m: u64) -> u64 {
-    while let Some(&b) = bytes.get(*i) {
-        let d = b.wrapping_sub(b'0');
-        if d > 9 {
-            break;
-        }
-        m = m.wrapping_mul(10).wrapping_add(u64::from(d));
-        *i += 1;
-    }
-    m
 }
 
 impl PlainRows {
@@ -108,39 +86,14 @@ impl PlainRows {
         let mut i = 0;
         for f in 0..=last {
             if self.used[f] {
-                let start = i;
-                let neg = match pending.get(i) {
-                    Some(b'-') => {
-                        i += 1;
-                        true
-                    }
-                    Some(b'+') => {
-                        i += 1;
-                        false
-                    }
-                    _ => false,
-                };
-                let body = i;
-                let mut m = digits(pending, &mut i, 0);
-                let mut k = 0;
-                let mut point = false;
-                if pending.get(i) == Some(&b'.') {
-                    point = true;
-                    i += 1;
-                    let from = i;
-                    m = digits(pending, &mut i, m);
-                    k = i - from;
-                }
-                let len = i - body;
-                if i == start {
+                match pending.get(i) {
                     // An empty cell: no sample of this column in this row.
-                    self.values[f] = f64::NAN;
-                } else {
-                    if len > 19 || len == usize::from(point) || m >= 1 << 53 {
-                        return None;
+                    Some(b',' | b'\n' | b'\r') => self.values[f] = f64::NAN,
+                    _ => {
+                        let (v, n) = scan_plain_decimal(pending.get(i..)?, false)?;
+                        self.values[f] = v;
+                        i += n;
                     }
-                    let v = m as f64 / EXACT_POWERS_OF_TEN[k];
-                    self.values[f] = if neg { -v } else { v };
                 }
             } else {
                 while let Some(&b) = pending.get(i) {

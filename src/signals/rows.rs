@@ -209,10 +209,15 @@ impl<R: Read> RowReader<R> {
     /// of the input, where a byte order mark may be; a quoted field running on; after a stop).
     #[inline]
     pub fn pending(&self) -> Option<&[u8]> {
-        if self.stopped || self.at_start || self.core_feed_end.is_some() {
-            return None;
-        }
-        Some(&self.buf[self.pos..self.len])
+        self.at_plain_line().then(|| &self.buf[self.pos..self.len])
+    }
+
+    /// Whether the next line may be read as the common row (by [`RowReader::plain_row`] or a
+    /// caller of [`RowReader::pending`]): not the start of the input, no quoted field running
+    /// on, no stop.
+    #[inline]
+    fn at_plain_line(&self) -> bool {
+        !(self.stopped || self.at_start || self.core_feed_end.is_some())
     }
 
     /// Consumes the first `n` bytes of [`RowReader::pending`], one whole line with its `\n`,
@@ -235,7 +240,7 @@ impl<R: Read> RowReader<R> {
     /// trim, the same line count.
     #[inline]
     fn plain_row(&mut self) -> bool {
-        if self.stopped || self.at_start || self.core_feed_end.is_some() {
+        if !self.at_plain_line() {
             return false;
         }
         let from = self.pos + self.searched;
