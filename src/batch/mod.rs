@@ -106,6 +106,7 @@ pub fn jobs(j: Option<usize>) -> anyhow::Result<usize> {
 /// `arrived(i)` is called on the calling thread as each one finishes (for a progress line).
 /// Work is taken in the order of `i`, so at most about `jobs` results wait for an earlier one.
 /// An error from `emit` stops the run: work not yet started is skipped, and the error returned.
+/// With one job or one item the work runs on the calling thread, one after another.
 pub fn run_ordered<T: Send>(
     jobs: usize,
     n: usize,
@@ -113,6 +114,16 @@ pub fn run_ordered<T: Send>(
     mut arrived: impl FnMut(usize),
     mut emit: impl FnMut(usize, T) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
+    if jobs <= 1 || n <= 1 {
+        // One at a time: on the calling thread, in order, without a pool. Starting two worker
+        // threads and a feeder for one trip cost a whole replay about 1 % of its CPU time.
+        for i in 0..n {
+            let r = work(i);
+            arrived(i);
+            emit(i, r)?;
+        }
+        return Ok(());
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs.max(1))
         .thread_name(|i| format!("fueltwin-trip-{i}"))
@@ -180,23 +191,26 @@ mod tests {
 
     #[test]
     fn an_error_while_emitting_stops_the_run() {
-        let mut emitted = 0;
-        let e = run_ordered(
-            2,
-            1000,
-            |i| i,
-            |_| {},
-            |i, _| {
-                emitted += 1;
-                if i == 3 {
-                    anyhow::bail!("disk full")
-                }
-                Ok(())
-            },
-        )
-        .unwrap_err();
-        assert_eq!(e.to_string(), "disk full");
-        assert_eq!(emitted, 4);
+        // One job runs on the calling thread without a pool; two on the pool.
+        for jobs in [1, 2] {
+            let mut emitted = 0;
+            let e = run_ordered(
+                jobs,
+                1000,
+                |i| i,
+                |_| {},
+                |i, _| {
+                    emitted += 1;
+                    if i == 3 {
+                        anyhow::bail!("disk full")
+                    }
+                    Ok(())
+                },
+            )
+            .unwrap_err();
+            assert_eq!(e.to_string(), "disk full");
+            assert_eq!(emitted, 4);
+        }
     }
 
     #[test]

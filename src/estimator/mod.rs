@@ -110,8 +110,9 @@ pub struct PowerFlows {
     pub rejected: HeatRejected,
 }
 
-/// What one step yields.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// What one step yields. (`Default` only as a slot for [`Estimator::step_into`] to fill: all
+/// zeros and `None`.)
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Estimate {
     /// Time since the first step (s).
     pub elapsed_s: f64,
@@ -344,20 +345,23 @@ impl Estimator {
     /// ([`conditioning`]), the base chain from road load to fuel ([`base`]), the attribution
     /// lanes and the wind band ([`lanes`]), then the thermal nodes and the totals.
     pub fn step(&mut self, x: &Inputs, dt: f64) -> Estimate {
-        self.advance(x, dt)
+        let mut out = Estimate::default();
+        self.advance(x, dt, &mut out);
+        out
     }
 
     /// [`Estimator::step`] with the estimate written into `out` (the same bits): a caller that
     /// keeps one record and overwrites it every step (the replay loop) has the estimate
     /// written in place, where a returned one (about 500 bytes) is built and then copied.
     pub fn step_into(&mut self, x: &Inputs, dt: f64, out: &mut Estimate) {
-        *out = self.advance(x, dt);
+        self.advance(x, dt, out);
     }
 
-    /// The step itself, inlined into [`Estimator::step`] and [`Estimator::step_into`] so that
-    /// each builds the estimate where it goes.
+    /// The step itself, inlined into [`Estimator::step`] and [`Estimator::step_into`], writing
+    /// the estimate into `out`: a returned estimate was built on the stack and then copied
+    /// into the caller's record (about 90 instructions a step, 3 % of a whole replay).
     #[inline(always)]
-    fn advance(&mut self, x: &Inputs, dt: f64) -> Estimate {
+    fn advance(&mut self, x: &Inputs, dt: f64, out_estimate: &mut Estimate) {
         let ambient_c = x.ambient_c.unwrap_or(self.config.default_ambient_c);
         if !self.started {
             self.start(x, ambient_c);
@@ -515,7 +519,7 @@ impl Estimator {
         } else {
             (None, None, f64::NAN)
         };
-        Estimate {
+        *out_estimate = Estimate {
             elapsed_s: t.elapsed_s,
             speed_mps: v1,
             fuel_predicted_gps: fuel_gps,
@@ -563,6 +567,6 @@ impl Estimator {
                 rejected,
             },
             engine_side,
-        }
+        };
     }
 }

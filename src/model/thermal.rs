@@ -17,7 +17,9 @@
 use crate::model::params::Thermal;
 
 /// Temperatures of the four nodes (°C): the thermal state, kept apart from the parameters.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// (`Default`, every node at 0 °C, is a slot to be filled, not a state to start from: see
+/// [`ThermalState::uniform`].)
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ThermalState {
     pub coolant_c: f64,
     pub oil_c: f64,
