@@ -43,11 +43,13 @@ pub fn read_csv(
         path: p.clone(),
         source,
     })?;
-    read_csv_from(
-        std::io::BufReader::new(file),
+    read_csv_with(
+        file,
         &p,
         map,
         vehicle_density_kg_per_l,
+        true,
+        Some(meta.len()),
     )
 }
 
@@ -58,17 +60,20 @@ pub fn read_csv_from<R: std::io::Read>(
     map: &ColumnMap,
     vehicle_density_kg_per_l: f64,
 ) -> Result<Trace, CsvError> {
-    read_csv_with(reader, origin, map, vehicle_density_kg_per_l, true)
+    read_csv_with(reader, origin, map, vehicle_density_kg_per_l, true, None)
 }
 
 /// [`read_csv_from`], with the plain rows read in one pass ([`PlainRows`]) or (`plain` false,
-/// for the tests that hold the two paths to the same trace) every row by the general path.
+/// for the tests that hold the two paths to the same trace) every row by the general path;
+/// `file_bytes`, where the length is known, sizes the series before they are filled
+/// ([`rows_estimate`]).
 fn read_csv_with<R: std::io::Read>(
     reader: R,
     origin: &str,
     map: &ColumnMap,
     vehicle_density_kg_per_l: f64,
     plain: bool,
+    file_bytes: Option<u64>,
 ) -> Result<Trace, CsvError> {
     let fmt = |message: String| CsvError::Format {
         path: origin.to_string(),
@@ -212,6 +217,13 @@ fn read_csv_with<R: std::io::Read>(
             );
         }
     }
+    if let Some(len) = file_bytes {
+        let read: Vec<Channel> = cols.iter().filter_map(|c| c.0).collect();
+        let rows = rows_estimate(&head, len, read.len());
+        for &ch in &read {
+            trace.reserve(ch, rows);
+        }
+    }
     let plain_cols: Vec<PlainColumn> = cols
         .iter()
         .filter_map(|&(ch, field, conv, header)| {
@@ -335,6 +347,23 @@ fn read_csv_with<R: std::io::Read>(
     Ok(trace)
 }
 
+/// About how many samples each of `channels` series will hold in a file of `file_bytes` bytes
+/// that starts with `head`: its rows, from the lines in `head` (its first buffer), capped so
+/// that the room made is at most four times the file's size in all (a sparse column, an
+/// overestimate and a wide file cost address space, not memory: the pages are not touched).
+fn rows_estimate(head: &[u8], file_bytes: u64, channels: usize) -> usize {
+    let lines = head.iter().filter(|&&b| b == b'\n').count().max(1) as u64;
+    let rows = if head.len() as u64 >= file_bytes {
+        lines
+    } else {
+        // Lines so far scaled to the whole file, and a little over for lines that are shorter.
+        (file_bytes * lines / head.len().max(1) as u64) * 21 / 20 + 16
+    };
+    let sample_bytes = std::mem::size_of::<(f64, f64)>() as u64;
+    let cap = 4 * file_bytes / sample_bytes / channels.max(1) as u64;
+    usize::try_from(rows.min(cap)).unwrap_or(0)
+}
+
 /// A column the plain-row path reads: its channel, its field in the row, its conversion to the
 /// channel's unit, its header (for warnings) and the channel's valid range, looked up once.
 #[derive(Clone, Copy)]
@@ -381,6 +410,20 @@ pub fn nearest_column(header: &str) -> Option<&'static str> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_rows_estimate_scales_the_first_buffer_and_is_capped() {
+        let head = b"time_s,speed_kph\n0.0,1.0\n0.1,2.0\n0.2,3.0\n";
+        // The whole file in the first buffer: its lines (the header's too: a little over).
+        assert_eq!(super::rows_estimate(head, head.len() as u64, 1), 4);
+        // A file 1,000 times as long: its lines scaled, 5 % and 16 over.
+        let len = head.len() as u64 * 1000;
+        assert_eq!(super::rows_estimate(head, len, 1), 4000 * 21 / 20 + 16);
+        // Never more room than four times the file's bytes in all.
+        let wide = super::rows_estimate(head, len, 1000);
+        assert_eq!(wide, (4 * len / 16 / 1000) as usize);
+        assert_eq!(super::rows_estimate(b"", 0, 3), 0);
+    }
+
     #[test]
     fn unknown_columns_are_warned_with_the_nearest_name() {
         assert_eq!(nearest_column("fuel_gps"), Some("fuel_rate_gps"));
@@ -484,7 +527,7 @@ mod tests {
                 let r = Trickle(text.as_bytes(), step);
                 format!(
                     "{:?}",
-                    read_csv_with(r, "t.csv", &ColumnMap::canonical(), 0.745, plain)
+                    read_csv_with(r, "t.csv", &ColumnMap::canonical(), 0.745, plain, None)
                 )
             };
             assert_eq!(read(true), read(false), "round {round}");

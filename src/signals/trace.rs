@@ -57,6 +57,13 @@ impl Trace {
         s.push((t, value));
     }
 
+    /// Makes room for `n` more samples of `ch`, so that a reader that knows about how many rows
+    /// are coming fills each series without growing it again and again (each growth past the
+    /// allocator's small sizes moved the series to new pages: about 3 % of a whole replay).
+    pub fn reserve(&mut self, ch: Channel, n: usize) {
+        self.series[ch.index()].reserve(n);
+    }
+
     /// Adds a sample read from a file if it lies in the channel's valid range; otherwise warns
     /// `{place}: {value} {column} lies outside {lo}..{hi}; {what} ignored` (the place naming
     /// the file, line and column or PID, made only for a warning) and drops it. Both CSV
