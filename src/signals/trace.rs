@@ -146,7 +146,6 @@ impl Trace {
             stale_after_s,
             active,
             n_active,
-            vals: [None; CHANNEL_COUNT],
             inputs: inputs_from_canonical(&[None; CHANNEL_COUNT]),
         }
     }
@@ -181,11 +180,7 @@ pub struct Ticks<'a> {
     /// these (a 10 Hz speed trace has one or two of the fifteen).
     active: [Channel; CHANNEL_COUNT],
     n_active: usize,
-    /// Each channel's value at the last tick (canonical units), `None` where it had none:
-    /// kept from tick to tick so that a tick writes the active channels' slots only (the rest
-    /// stay `None`) instead of clearing all fifteen.
-    vals: [Option<f64>; CHANNEL_COUNT],
-    /// The inputs of the last tick, `vals` converted ([`inputs_from_canonical`]): only the
+    /// The inputs of the last tick, each channel's value converted ([`set_input`]): only the
     /// active channels' inputs change from tick to tick, so only theirs are converted again.
     inputs: Inputs,
 }
@@ -238,7 +233,6 @@ impl Ticks<'_> {
             return None;
         }
         self.k += 1;
-        let vals = &mut self.vals;
         let inputs = &mut self.inputs;
         for &ch in &self.active[..self.n_active] {
             let i = ch.index();
@@ -250,43 +244,56 @@ impl Ticks<'_> {
                 *c += 1;
             }
             let Some(&(ta, va)) = s.get(*c) else {
-                (vals[i], ages_s[i]) = (None, None);
+                ages_s[i] = None;
                 set_input(inputs, ch, None);
                 continue;
             };
             if ta > t + 1e-9 {
-                (vals[i], ages_s[i]) = (None, None);
+                ages_s[i] = None;
                 set_input(inputs, ch, None);
                 continue;
             }
             let age = (t - ta).max(0.0);
             ages_s[i] = Some(age);
-            vals[i] = None;
             if age > self.stale_after_s[i] {
                 // A gap in the speed (a logger's link drop-out) is bridged, not read as a stop:
                 // speed is the one input the model cannot supply, and a zero would make the car
                 // stop dead and leap back to speed when the samples return. Its age still says
                 // it is stale.
-                if let (Channel::Speed, Some(&(tb, vb))) = (ch, s.get(*c + 1)) {
-                    if tb - ta <= MAX_SPEED_BRIDGE_S {
-                        vals[i] = Some(va + (vb - va) * (t - ta) / (tb - ta));
+                let bridged = match (ch, s.get(*c + 1)) {
+                    (Channel::Speed, Some(&(tb, vb))) if tb - ta <= MAX_SPEED_BRIDGE_S => {
+                        Some(interpolate(t, ta, va, tb, vb))
                     }
-                }
-                set_input(inputs, ch, vals[i]);
+                    _ => None,
+                };
+                set_input(inputs, ch, bridged);
                 continue;
             }
             let v = match s.get(*c + 1) {
                 Some(&(tb, vb))
                     if !ch.is_discrete() && tb > ta && tb - ta <= self.stale_after_s[i] =>
                 {
-                    va + (vb - va) * (t - ta) / (tb - ta)
+                    interpolate(t, ta, va, tb, vb)
                 }
                 _ => va,
             };
-            vals[i] = Some(v);
-            set_input(inputs, ch, vals[i]);
+            set_input(inputs, ch, Some(v));
         }
         Some(t)
+    }
+}
+
+/// The straight line through (ta, va) and (tb, vb) at t: va + (vb − va)·(t − ta)/(tb − ta),
+/// tb > ta. Between two equal samples (a stop, a flat road: most of the grade channel and a
+/// fifth of a city trip's speed) the numerator is a zero and the quotient that same zero
+/// (the divisor is positive), so it is left undivided: the same bits without a division.
+#[inline(always)]
+fn interpolate(t: f64, ta: f64, va: f64, tb: f64, vb: f64) -> f64 {
+    let rise = (vb - va) * (t - ta);
+    if vb == va {
+        va + rise
+    } else {
+        va + rise / (tb - ta)
     }
 }
 
@@ -307,7 +314,7 @@ pub fn inputs_from_canonical(vals: &[Option<f64>; CHANNEL_COUNT]) -> Inputs {
 #[inline]
 fn set_input(x: &mut Inputs, ch: Channel, v: Option<f64>) {
     match ch {
-        Channel::Speed => x.speed_mps = v.unwrap_or(0.0).max(0.0) / 3.6,
+        Channel::Speed => x.speed_mps = scaled(v.unwrap_or(0.0).max(0.0), 3.6),
         Channel::EngineRpm => x.engine_rpm = v,
         Channel::Pedal => x.pedal_pct = v,
         Channel::Gear => x.gear = v.map(|g| g.round().clamp(0.0, 12.0) as u8),
@@ -319,9 +326,20 @@ fn set_input(x: &mut Inputs, ch: Channel, v: Option<f64>) {
         Channel::Ambient => x.ambient_c = v,
         Channel::Baro => x.baro_pa = v.map(|k| k * 1000.0),
         Channel::Elevation => x.elevation_m = v,
-        Channel::Grade => x.grade = v.map(|g| g / 100.0),
+        Channel::Grade => x.grade = v.map(|g| scaled(g, 100.0)),
         Channel::AcOn => x.ac_on = v.map(|a| a >= 0.5),
         Channel::FuelRate => x.fuel_gps = v,
+    }
+}
+
+/// v / k for k > 0, a zero (either sign) left as it is, which is what the quotient is: a
+/// standstill or a flat road costs no division.
+#[inline(always)]
+fn scaled(v: f64, k: f64) -> f64 {
+    if v == 0.0 {
+        v
+    } else {
+        v / k
     }
 }
 
@@ -353,6 +371,31 @@ mod tests {
         assert!(ticks[120].inputs.coolant_c.is_none(), "stale after 10 s");
         assert!((ticks[120].ages_s[Channel::Coolant.index()].unwrap() - 12.0).abs() < 1e-6);
         assert!(ticks[0].ages_s[Channel::Oil.index()].is_none());
+    }
+
+    /// The resampler's shortcuts past a division give the bits of the division.
+    #[test]
+    fn the_division_free_cases_give_the_divided_bits() {
+        // Zeros of both signs, equal and unequal samples, t before and after ta.
+        let vals = [0.0, -0.0, 1.5, -2.25, 36.0, 1e-300];
+        let times = [
+            (0.0, 0.1, 0.1),
+            (0.0, 0.1, -1e-10),
+            (5.0, 7.5, 6.0),
+            (1.0, 1.5, 1.0),
+        ];
+        for &va in &vals {
+            for &vb in &vals {
+                for &(ta, tb, t) in &times {
+                    let divided = va + (vb - va) * (t - ta) / (tb - ta);
+                    let got = interpolate(t, ta, va, tb, vb);
+                    assert_eq!(got.to_bits(), divided.to_bits(), "{va} {vb} {ta} {tb} {t}");
+                }
+            }
+            for k in [3.6, 100.0] {
+                assert_eq!(scaled(va, k).to_bits(), (va / k).to_bits());
+            }
+        }
     }
 
     /// `next_into` handed the same ages tick after tick (as the replay loop does) gives every
