@@ -2,6 +2,7 @@
 //! gearbox plus transaxle mechanical efficiency.
 
 use crate::model::cvt::CvtConstants;
+use crate::model::engine::{max_power_w, EngineConstants};
 use crate::model::float::within;
 use crate::model::params::{GearboxEfficiency, ShiftSchedule, TransmissionKind, Vehicle};
 
@@ -51,8 +52,7 @@ impl HoldConstants {
         let e = &vehicle.engine;
         let rated_w = e.max_power_kw * 1000.0;
         let n = vehicle.shift.upshift_rpm_light;
-        let x = (n / e.max_power_rpm).clamp(0.0, 1.2);
-        let full_w = (rated_w * x * (2.0 - x)).min(e.max_torque_nm * n * RAD_S_PER_RPM);
+        let full_w = max_power_w(e, &EngineConstants::new(e), n * RAD_S_PER_RPM);
         let from_load = full_w / rated_w;
         from_load.is_finite().then_some(HoldConstants {
             from_load: from_load.clamp(0.0, 1.0),
