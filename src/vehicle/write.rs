@@ -16,6 +16,7 @@ pub fn commented_toml(vehicle: &Vehicle, provenance: &Provenance, origin: &str) 
         Err(_) => return text,
     };
     annotate(doc.as_table_mut(), "", provenance);
+    restore_sourced_zeros(&mut doc, vehicle, provenance);
     let mut head = String::new();
     for line in origin.lines() {
         head.push_str(&format!("# {line}\n"));
@@ -54,6 +55,38 @@ fn annotate(table: &mut Table, prefix: &str, provenance: &Provenance) {
             _ => {}
         }
     }
+}
+
+/// Writes the keys that serialising left out because they are zero (an optional term that is
+/// off, such as `engine.manifold_bar_per_imep` of an Atkinson engine from `vehicle new
+/// --atkinson`) but that have a source: the file then says the term is off and why, where it
+/// would have held no trace of it. Reading the file back gives the same zero.
+fn restore_sourced_zeros(doc: &mut DocumentMut, vehicle: &Vehicle, provenance: &Provenance) {
+    for (path, source) in &provenance.0 {
+        let Some((parent, key)) = path.rsplit_once('.') else {
+            continue;
+        };
+        let Some(value) = vehicle.param(path).filter(|v| *v == 0.0) else {
+            continue;
+        };
+        let Some(table) = table_at(doc.as_table_mut(), parent) else {
+            continue;
+        };
+        if table.contains_key(key) {
+            continue;
+        }
+        let mut v = toml_edit::Value::from(value);
+        v.decor_mut().set_suffix(format!("  # {source}"));
+        table.insert(key, Item::Value(v));
+    }
+}
+
+/// The table at dotted `path` below `t`, if there is one.
+fn table_at<'a>(mut t: &'a mut Table, path: &str) -> Option<&'a mut Table> {
+    for part in path.split('.') {
+        t = t.get_mut(part)?.as_table_mut()?;
+    }
+    Some(t)
 }
 
 #[cfg(test)]
@@ -113,6 +146,32 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// An optional term a source turned off (an Atkinson engine's throttled pumping) is written
+    /// as its zero with that source, where serialising alone left no trace of it; it reads
+    /// back as the same zero, and a key without a source stays out.
+    #[test]
+    fn a_zero_with_a_source_is_written_with_it() {
+        let mut f = facts(TransmissionKind::Automatic, EngineKind::Spark, false);
+        f.atkinson = Some(Sourced::new(true, "given: --atkinson"));
+        let (v, p) = complete(&f).unwrap();
+        assert_eq!(v.engine.manifold_bar_per_imep, 0.0);
+        let text = commented_toml(&v, &p, "made by a test");
+        let line = text
+            .lines()
+            .find(|l| l.starts_with("manifold_bar_per_imep"))
+            .unwrap_or_else(|| panic!("no manifold_bar_per_imep in\n{text}"));
+        assert!(
+            line.contains("= 0.0") && line.contains("# given: --atkinson"),
+            "{line}"
+        );
+        let back = Vehicle::from_toml(&text, "written").unwrap();
+        assert_eq!(back.engine.manifold_bar_per_imep, 0.0);
+        assert!(
+            !text.contains("full_load_enrichment")
+                || p.get("engine.full_load_enrichment").is_some()
+        );
     }
 
     /// A source with neither displacement nor power cannot size an engine: refused by name.
