@@ -152,14 +152,20 @@ pub fn read(path: &Path, r: &Reader, vehicle: &Vehicle) -> anyhow::Result<Trace>
             )?,
         }
     };
+    log_read(&trace, trace.span());
+    Ok(trace)
+}
+
+/// The debug line for an input read: its name, rows, warnings and the span of its speed
+/// samples (given, as a trace replayed while read no longer holds them all).
+pub(crate) fn log_read(trace: &Trace, span_s: Option<(f64, f64)>) {
     tracing::debug!(
         file = %trace.origin,
         rows = trace.rows,
         warnings = trace.warning_count,
-        span_s = ?trace.span(),
+        span_s = ?span_s,
         "input read"
     );
-    Ok(trace)
 }
 
 fn parquet_is_no_input() -> anyhow::Error {

@@ -9,12 +9,16 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use crate::api::input_args::InputFormat;
 use crate::batch::trip::{RunSettings, TripRow, TripStats};
 use crate::estimator::{EstimatorConfig, Mode};
 use crate::exit;
 use crate::model::thermal::ThermalState;
 use crate::model::{Effect, Vehicle};
-use crate::replay::{replay_trace_with, ReplayOptions as EstimatorOptions, Summary, STEP_S};
+use crate::replay::{
+    format_by_extension, incremental, replay_trace_with, FileFormat,
+    ReplayOptions as EstimatorOptions, Summary, STEP_S,
+};
 use crate::stream::{CsvStream, StreamRecord};
 
 use super::source::{self, Prepared};
@@ -194,6 +198,9 @@ impl Replay {
         name: &str,
         out: Option<&Path>,
     ) -> (Vec<Message>, anyhow::Result<Trip>) {
+        if let Some(path) = self.incremental(src) {
+            return self.one_as_read(path, name, out);
+        }
         let (trace, mut said) = match source::read(src, &self.prepared, &self.vehicle) {
             Ok(t) => t,
             Err(e) => return (Vec::new(), Err(e)),
@@ -202,8 +209,52 @@ impl Replay {
         (said, result)
     }
 
-    /// Replays one read trace with a fresh estimator: its row, its records when kept, its
-    /// stream file; a trace without any step is nothing usable (exit 3).
+    /// The file of `src` where it is replayed as it is read ([`crate::replay::incremental`]):
+    /// a file (not `-`) that is CSV by its extension, the format left to it.
+    fn incremental<'s>(&self, src: &'s Source) -> Option<&'s Path> {
+        match src {
+            Source::Path(p)
+                if !super::io::is_stdio(p)
+                    && self.prepared.reader.format == InputFormat::Auto
+                    && format_by_extension(p) == Some(FileFormat::Csv) =>
+            {
+                Some(p)
+            }
+            _ => None,
+        }
+    }
+
+    /// [`Replay::one`] for a CSV file replayed as it is read (a long-format export is read
+    /// whole, as before): the same row, records, stream file and messages.
+    fn one_as_read(
+        &self,
+        path: &Path,
+        name: &str,
+        out: Option<&Path>,
+    ) -> (Vec<Message>, anyhow::Result<Trip>) {
+        let opened = match incremental::open(path, &self.prepared.reader.columns, &self.vehicle) {
+            Ok(o) => o,
+            Err(e) => return (Vec::new(), Err(e)),
+        };
+        let csv = match opened {
+            incremental::Opened::Whole(trace) => {
+                super::load::log_read(&trace, trace.span());
+                let mut said = source::messages(&trace);
+                let result = self.replay_trace(&trace, name, out, &mut said);
+                return (said, result);
+            }
+            incremental::Opened::Stream(csv) => csv,
+        };
+        let mut said = Vec::new();
+        let result = self.replay_with(name, out, &mut said, |stream_fields, sink| {
+            let done = csv.run(&self.vehicle, &self.opts, stream_fields, |r| sink.take(r))?;
+            super::load::log_read(&done.trace, done.span);
+            Ok((done.summary, source::messages(&done.trace)))
+        });
+        (said, result)
+    }
+
+    /// Replays one read trace with a fresh estimator (see [`Replay::replay_with`]).
     fn replay_trace(
         &self,
         trace: &crate::signals::Trace,
@@ -211,30 +262,57 @@ impl Replay {
         out: Option<&Path>,
         said: &mut Vec<Message>,
     ) -> anyhow::Result<Trip> {
-        let mut file = match (out, &self.out_dir) {
+        self.replay_with(name, out, said, |stream_fields, sink| {
+            let s = replay_trace_with(trace, &self.vehicle, &self.opts, stream_fields, |r| {
+                sink.take(r)
+            });
+            Ok((s, Vec::new()))
+        })
+    }
+
+    /// One trip replayed by `run` (given whether the stream's fields are wanted, and the sink
+    /// of its records; it gives the summary and the input's messages): its row, its records
+    /// when kept, its stream file; a trip without any step is nothing usable (exit 3), and a
+    /// failed run leaves no stream file.
+    fn replay_with(
+        &self,
+        name: &str,
+        out: Option<&Path>,
+        said: &mut Vec<Message>,
+        run: impl FnOnce(bool, &mut RecordSink) -> anyhow::Result<(Summary, Vec<Message>)>,
+    ) -> anyhow::Result<Trip> {
+        let file = match (out, &self.out_dir) {
             (Some(p), Some((_, f))) => Some((TripFile::create(p, *f)?, p)),
             _ => None,
         };
-        let mut records = Vec::new();
-        let mut stats = TripStats::default();
-        let mut err: Option<anyhow::Error> = None;
         // The wind band, the running mpg and the load are in the records and the stream, not
         // in the trip's row (`TripStats` and the summary read none of them).
         let stream_fields = self.keep_records || file.is_some();
-        let mut s = replay_trace_with(trace, &self.vehicle, &self.opts, stream_fields, |r| {
-            stats.record(r, STEP_S);
-            if err.is_some() {
-                return;
-            }
-            if self.keep_records {
-                records.push(*r);
-            }
-            if let Some((f, p)) = file.as_mut() {
-                if let Err(e) = f.write(r) {
-                    err = Some(crate::api::io::write_error(p, e));
+        let mut sink = RecordSink {
+            stats: TripStats::default(),
+            records: Vec::new(),
+            keep_records: self.keep_records,
+            file,
+            err: None,
+        };
+        let (mut s, read_said) = match run(stream_fields, &mut sink) {
+            Ok(r) => r,
+            Err(e) => {
+                if let Some((f, p)) = sink.file.take() {
+                    drop(f);
+                    let _ = std::fs::remove_file(p);
                 }
+                return Err(e);
             }
-        });
+        };
+        said.extend(read_said);
+        let RecordSink {
+            stats,
+            records,
+            file,
+            err,
+            ..
+        } = sink;
         if let Some(e) = err {
             return Err(e);
         }
@@ -477,4 +555,33 @@ pub fn replay(
         Ok(())
     })?;
     Ok(r.finish(trips, failed, sources.len()))
+}
+/// Where a trip's records go: its statistics, its records when kept, its stream file (the
+/// first write error kept, the rest of the records then not written).
+struct RecordSink<'a> {
+    stats: TripStats,
+    records: Vec<StreamRecord>,
+    keep_records: bool,
+    file: Option<(TripFile, &'a Path)>,
+    err: Option<anyhow::Error>,
+}
+
+impl RecordSink<'_> {
+    /// Takes one record. Always inlined into the replay loop (a call a step, passing the
+    /// record's address, was 3 % of a whole replay).
+    #[inline(always)]
+    fn take(&mut self, r: &StreamRecord) {
+        self.stats.record(r, STEP_S);
+        if self.err.is_some() {
+            return;
+        }
+        if self.keep_records {
+            self.records.push(*r);
+        }
+        if let Some((f, p)) = self.file.as_mut() {
+            if let Err(e) = f.write(r) {
+                self.err = Some(crate::api::io::write_error(p, e));
+            }
+        }
+    }
 }

@@ -25,6 +25,23 @@ pub fn read_csv(
     map: &ColumnMap,
     vehicle_density_kg_per_l: f64,
 ) -> Result<Trace, CsvError> {
+    let (file, p, len) = open_file(path)?;
+    read_csv_with(file, &p, map, vehicle_density_kg_per_l, true, Some(len))
+}
+
+/// [`read_csv`] opened, not read ([`CsvOpen`]): a wide file is then read row by row.
+pub(crate) fn open_csv_file<'m>(
+    path: &Path,
+    map: &'m ColumnMap,
+    vehicle_density_kg_per_l: f64,
+) -> Result<CsvOpen<'m, std::fs::File>, CsvError> {
+    let (file, p, len) = open_file(path)?;
+    open_csv(file, &p, map, vehicle_density_kg_per_l, true, Some(len))
+}
+
+/// The file at `path` opened, its name in messages and its length, refused above
+/// [`MAX_FILE_BYTES`].
+fn open_file(path: &Path) -> Result<(std::fs::File, String, u64), CsvError> {
     let p = path.display().to_string();
     let meta = std::fs::metadata(path).map_err(|source| CsvError::Io {
         path: p.clone(),
@@ -43,14 +60,7 @@ pub fn read_csv(
         path: p.clone(),
         source,
     })?;
-    read_csv_with(
-        file,
-        &p,
-        map,
-        vehicle_density_kg_per_l,
-        true,
-        Some(meta.len()),
-    )
+    Ok((file, p, meta.len()))
 }
 
 /// Reads CSV text from any reader; `origin` names it in messages.
@@ -75,10 +85,68 @@ fn read_csv_with<R: std::io::Read>(
     plain: bool,
     file_bytes: Option<u64>,
 ) -> Result<Trace, CsvError> {
-    let fmt = |message: String| CsvError::Format {
+    match open_csv(
+        reader,
+        origin,
+        map,
+        vehicle_density_kg_per_l,
+        plain,
+        file_bytes,
+    )? {
+        CsvOpen::Whole(t) => Ok(t),
+        CsvOpen::Rows(mut rows, mut trace) => {
+            while rows.read_rows(&mut trace, usize::MAX) {}
+            let any_speed = !trace.series(Channel::Speed).is_empty();
+            rows.finish(&trace, any_speed)?;
+            long_format::apply_limits(&mut trace, map);
+            Ok(trace)
+        }
+    }
+}
+
+/// A CSV input opened: a long-format OBD export read whole, or a wide file (one row per time)
+/// with its header read, ready to be read row by row ([`WideCsv::read_rows`]) into the trace
+/// that holds what the header said (notes, warnings).
+pub(crate) enum CsvOpen<'m, R: std::io::Read> {
+    Whole(Trace),
+    Rows(Box<WideCsv<'m, R>>, Trace),
+}
+
+/// A wide CSV file being read: the row reader, the columns it reads and how, and the last
+/// row's time.
+pub(crate) struct WideCsv<'m, R: std::io::Read> {
+    origin: String,
+    map: &'m ColumnMap,
+    rdr: RowReader<std::io::BufReader<R>>,
+    plain: Option<PlainRows>,
+    plain_cols: Vec<PlainColumn<'m>>,
+    /// (channel, column index, conversion, header) of every read column.
+    cols: Vec<(Option<Channel>, usize, Affine, &'m str)>,
+    time_idx: usize,
+    clock: long_format::TimeReader,
+    decimal_comma: bool,
+    last_t: f64,
+}
+
+/// A format error of `origin`.
+fn format_error(origin: &str, message: String) -> CsvError {
+    CsvError::Format {
         path: origin.to_string(),
         message,
-    };
+    }
+}
+
+/// Opens CSV text from `reader` (see [`CsvOpen`]); `origin` names it in messages, `plain` and
+/// `file_bytes` as [`read_csv_with`] takes them.
+pub(crate) fn open_csv<'m, R: std::io::Read>(
+    reader: R,
+    origin: &str,
+    map: &'m ColumnMap,
+    vehicle_density_kg_per_l: f64,
+    plain: bool,
+    file_bytes: Option<u64>,
+) -> Result<CsvOpen<'m, R>, CsvError> {
+    let fmt = |message: String| format_error(origin, message);
     // OBD-app exports: a long-format file read without a map gets the built-in long map.
     let mut peek = std::io::BufReader::with_capacity(1 << 16, reader);
     let head = std::io::BufRead::fill_buf(&mut peek)
@@ -87,13 +155,14 @@ fn read_csv_with<R: std::io::Read>(
     let auto_map;
     let auto =
         map.long.is_none() && long_format::looks_long(&head) && *map == ColumnMap::canonical();
-    let map = if auto {
+    let long_map = if auto {
         auto_map = long_format::builtin_long_map();
         &auto_map
     } else {
         map
     };
-    if let Some(layout) = &map.long {
+    if let Some(layout) = &long_map.long {
+        let map = long_map;
         let delimiter = map
             .delimiter
             .map_or_else(|| long_format::sniff_delimiter(&head), |d| d as u8);
@@ -108,7 +177,7 @@ fn read_csv_with<R: std::io::Read>(
         if auto {
             t.notes.insert(0, format!("{origin}: a long-format OBD export (one row per PID sample): read with the built-in car-scanner column map (--inputs to use another)"));
         }
-        return Ok(t);
+        return Ok(CsvOpen::Whole(t));
     }
     let delimiter = map.delimiter.map_or(b',', |d| d as u8);
     let decimal_comma = map.decimal_comma || delimiter != b',';
@@ -162,7 +231,7 @@ fn read_csv_with<R: std::io::Read>(
                 .map_or(String::new(), |h| format!("; {h}"))
         )));
     };
-    let mut clock = long_format::TimeReader::new(
+    let clock = long_format::TimeReader::new(
         time_unit.as_deref(),
         tconv.scale,
         tconv.offset,
@@ -237,7 +306,7 @@ fn read_csv_with<R: std::io::Read>(
         })
         .collect();
     let read_cols = plain_cols.iter().map(|c| c.field);
-    let mut plain = PlainRows::plan(
+    let plain = PlainRows::plan(
         headers.len(),
         std::iter::once(time_idx).chain(read_cols),
         delimiter,
@@ -247,104 +316,139 @@ fn read_csv_with<R: std::io::Read>(
         MAX_LINE_BYTES,
     )
     .filter(|_| plain);
-    let mut last_t = f64::NEG_INFINITY;
-    loop {
-        // The common row in one pass; anything else (left unread) by the general path below.
-        if let Some(p) = plain.as_mut() {
-            let n = rdr.pending().and_then(|b| p.parse(b));
-            if let Some(n) = n.filter(|_| !p.value(time_idx).is_nan()) {
-                rdr.consume_plain(n);
-                let line = rdr.line();
-                let t = clock.seconds(p.value(time_idx));
-                if t <= last_t {
-                    warn(&mut trace, time_does_not_increase(line, t, last_t));
-                    continue;
-                }
-                last_t = t;
-                trace.rows += 1;
-                for &PlainColumn {
-                    ch,
-                    field,
-                    conv,
-                    header,
-                    range: (lo, hi),
-                } in &plain_cols
-                {
-                    let v = p.value(field);
-                    if v.is_nan() {
-                        // An empty cell: no sample of this column in this row.
+    let rows = WideCsv {
+        origin: origin.to_string(),
+        map,
+        rdr,
+        plain,
+        plain_cols,
+        cols,
+        time_idx,
+        clock,
+        decimal_comma,
+        last_t: f64::NEG_INFINITY,
+    };
+    Ok(CsvOpen::Rows(Box::new(rows), trace))
+}
+
+impl<R: std::io::Read> WideCsv<'_, R> {
+    /// Reads rows into `trace` until it holds `max_rows` more or the file ends; `false` at the
+    /// end. Every row a warning names keeps its line number, however the file is cut.
+    pub fn read_rows(&mut self, trace: &mut Trace, max_rows: usize) -> bool {
+        let origin = self.origin.as_str();
+        let map = self.map;
+        let decimal_comma = self.decimal_comma;
+        let time_idx = self.time_idx;
+        let (rdr, clock) = (&mut self.rdr, &mut self.clock);
+        let warn = |trace: &mut Trace, msg: String| trace.warn(format!("{origin}: {msg}"));
+        let until = trace.rows.saturating_add(max_rows);
+        loop {
+            if trace.rows >= until {
+                return true;
+            }
+            // The common row in one pass; anything else (left unread) by the general path below.
+            if let Some(p) = self.plain.as_mut() {
+                let n = rdr.pending().and_then(|b| p.parse(b));
+                if let Some(n) = n.filter(|_| !p.value(time_idx).is_nan()) {
+                    rdr.consume_plain(n);
+                    let line = rdr.line();
+                    let t = clock.seconds(p.value(time_idx));
+                    if t <= self.last_t {
+                        warn(trace, time_does_not_increase(line, t, self.last_t));
                         continue;
                     }
-                    let value = conv.apply(v);
-                    if (lo..=hi).contains(&value) {
-                        trace.push(ch, t, value);
-                    } else {
-                        let place = || format!("{origin}: line {line}, column `{header}`");
-                        trace.push_in_range(ch, t, value, place, "cell");
+                    self.last_t = t;
+                    trace.rows += 1;
+                    for &PlainColumn {
+                        ch,
+                        field,
+                        conv,
+                        header,
+                        range: (lo, hi),
+                    } in &self.plain_cols
+                    {
+                        let v = p.value(field);
+                        if v.is_nan() {
+                            // An empty cell: no sample of this column in this row.
+                            continue;
+                        }
+                        let value = conv.apply(v);
+                        if (lo..=hi).contains(&value) {
+                            trace.push(ch, t, value);
+                        } else {
+                            let place = || format!("{origin}: line {line}, column `{header}`");
+                            trace.push_in_range(ch, t, value, place, "cell");
+                        }
                     }
+                    continue;
                 }
-                continue;
             }
-        }
-        match rdr.next_row(&mut trace, origin) {
-            Row::Read => {}
-            Row::Skipped => continue,
-            Row::End => break,
-        }
-        let line = rdr.line();
-        let record = rdr.record();
-        let cell = record.get_bytes(time_idx).unwrap_or(b"");
-        let t = match clock.read_bytes(cell) {
-            Some(t) => t,
-            None => {
-                let cell = String::from_utf8_lossy(cell);
-                warn(
-                    &mut trace,
-                    format!("line {line}: time `{cell}` is not a number; row skipped"),
-                );
-                continue;
+            match rdr.next_row(trace, origin) {
+                Row::Read => {}
+                Row::Skipped => continue,
+                Row::End => return false,
             }
-        };
-        if t <= last_t {
-            warn(&mut trace, time_does_not_increase(line, t, last_t));
-            continue;
-        }
-        last_t = t;
-        trace.rows += 1;
-        for &(ch, idx, conv, header) in &cols {
-            let Some(ch) = ch else { continue };
-            // Bytes: the row was checked as UTF-8 when it was read, a cell needs no check.
-            let raw = record.get_bytes(idx).unwrap_or(b"");
-            if raw.is_empty() || map.missing.iter().any(|m| m.as_bytes() == raw) {
-                continue;
-            }
-            let parsed = match raw {
-                b"true" | b"TRUE" | b"on" => Some(1.0),
-                b"false" | b"FALSE" | b"off" => Some(0.0),
-                _ => long_format::parse_number_bytes(raw, decimal_comma),
+            let line = rdr.line();
+            let record = rdr.record();
+            let cell = record.get_bytes(time_idx).unwrap_or(b"");
+            let t = match clock.read_bytes(cell) {
+                Some(t) => t,
+                None => {
+                    let cell = String::from_utf8_lossy(cell);
+                    warn(
+                        trace,
+                        format!("line {line}: time `{cell}` is not a number; row skipped"),
+                    );
+                    continue;
+                }
             };
-            let Some(value) = parsed.filter(|v| v.is_finite()).map(|v| conv.apply(v)) else {
-                let raw = String::from_utf8_lossy(raw);
-                warn(
-                    &mut trace,
-                    format!(
-                        "line {line}, column `{header}`: `{raw}` is not a number; cell ignored"
-                    ),
-                );
+            if t <= self.last_t {
+                warn(trace, time_does_not_increase(line, t, self.last_t));
                 continue;
-            };
-            let place = || format!("{origin}: line {line}, column `{header}`");
-            trace.push_in_range(ch, t, value, place, "cell");
+            }
+            self.last_t = t;
+            trace.rows += 1;
+            for &(ch, idx, conv, header) in &self.cols {
+                let Some(ch) = ch else { continue };
+                // Bytes: the row was checked as UTF-8 when it was read, a cell needs no check.
+                let raw = record.get_bytes(idx).unwrap_or(b"");
+                if raw.is_empty() || map.missing.iter().any(|m| m.as_bytes() == raw) {
+                    continue;
+                }
+                let parsed = match raw {
+                    b"true" | b"TRUE" | b"on" => Some(1.0),
+                    b"false" | b"FALSE" | b"off" => Some(0.0),
+                    _ => long_format::parse_number_bytes(raw, decimal_comma),
+                };
+                let Some(value) = parsed.filter(|v| v.is_finite()).map(|v| conv.apply(v)) else {
+                    let raw = String::from_utf8_lossy(raw);
+                    warn(
+                        trace,
+                        format!(
+                            "line {line}, column `{header}`: `{raw}` is not a number; cell ignored"
+                        ),
+                    );
+                    continue;
+                };
+                let place = || format!("{origin}: line {line}, column `{header}`");
+                trace.push_in_range(ch, t, value, place, "cell");
+            }
         }
     }
-    if trace.rows == 0 {
-        return Err(fmt("no data rows".into()));
+
+    /// The checks once the file is read: some row, and (`any_speed`) some speed sample.
+    pub fn finish(&self, trace: &Trace, any_speed: bool) -> Result<(), CsvError> {
+        if trace.rows == 0 {
+            return Err(format_error(&self.origin, "no data rows".into()));
+        }
+        if !any_speed {
+            return Err(format_error(
+                &self.origin,
+                "the speed column holds no valid sample".into(),
+            ));
+        }
+        Ok(())
     }
-    if trace.series(Channel::Speed).is_empty() {
-        return Err(fmt("the speed column holds no valid sample".into()));
-    }
-    long_format::apply_limits(&mut trace, map);
-    Ok(trace)
 }
 
 /// About how many samples each of `channels` series will hold in a file of `file_bytes` bytes

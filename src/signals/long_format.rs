@@ -20,7 +20,7 @@
 use std::collections::{BTreeMap, HashMap};
 use std::io::Read;
 
-use crate::signals::channel::Channel;
+use crate::signals::channel::{Channel, CHANNEL_COUNT};
 pub use crate::signals::column_map::LongLayout;
 use crate::signals::column_map::{column_conversion, ColumnMap, CsvError};
 use crate::signals::rows::{Row, RowReader, MAX_LINE_BYTES};
@@ -616,36 +616,86 @@ pub fn read_long<R: Read>(
 /// each input sampled so sparsely that it would often read as missing: a median time between
 /// samples above 80 % of its limit (an app polling too many PIDs gets there).
 pub fn apply_limits(trace: &mut Trace, map: &ColumnMap) {
-    for (name, s) in &map.columns {
-        if let (Some(ch), Some(l)) = (Channel::from_column(name), s.stale_after_s) {
-            trace.stale_after_s[ch.index()] = Some(l);
+    let mut check = SparseCheck::new(trace, map);
+    for ch in Channel::ALL {
+        check.feed(ch, trace.series(ch));
+    }
+    check.report(trace);
+}
+
+/// The sparse-sampling check of [`apply_limits`] made as samples arrive, so that a trace read
+/// and replayed piece by piece ([`crate::replay::incremental`]) gives the same warnings without
+/// keeping its samples: per channel the samples seen, the intervals above 80 % of the limit,
+/// and those intervals themselves (only they can be the median the warning prints).
+#[derive(Debug, Clone)]
+pub struct SparseCheck {
+    threshold_s: [f64; CHANNEL_COUNT],
+    limit_s: [f64; CHANNEL_COUNT],
+    samples: [usize; CHANNEL_COUNT],
+    last_s: [f64; CHANNEL_COUNT],
+    above: [Vec<f64>; CHANNEL_COUNT],
+}
+
+impl SparseCheck {
+    /// Gives `trace` the map's staleness limits and starts the check with them.
+    pub fn new(trace: &mut Trace, map: &ColumnMap) -> Self {
+        for (name, s) in &map.columns {
+            if let (Some(ch), Some(l)) = (Channel::from_column(name), s.stale_after_s) {
+                trace.stale_after_s[ch.index()] = Some(l);
+            }
+        }
+        let limit_s = trace.stale_limits(crate::signals::default_stale_after_s());
+        SparseCheck {
+            threshold_s: limit_s.map(|l| 0.8 * l),
+            limit_s,
+            samples: [0; CHANNEL_COUNT],
+            last_s: [f64::NAN; CHANNEL_COUNT],
+            above: Default::default(),
         }
     }
-    let limits = trace.stale_limits(crate::signals::default_stale_after_s());
-    for ch in Channel::ALL {
-        let s = trace.series(ch);
-        if s.len() < 10 {
-            continue;
+
+    /// Takes the next samples of `ch`, in order.
+    pub fn feed(&mut self, ch: Channel, samples: &[(f64, f64)]) {
+        let i = ch.index();
+        let threshold = self.threshold_s[i];
+        let mut last = self.last_s[i];
+        for &(t, _) in samples {
+            // The first sample has no interval (NaN compares false).
+            if t - last > threshold {
+                self.above[i].push(t - last);
+            }
+            last = t;
         }
-        let limit = limits[ch.index()];
-        let threshold = 0.8 * limit;
-        // The median interval (the element a sort would put at n/2 of the n intervals) exceeds
-        // the threshold exactly when at least n − n/2 intervals do: a count, with no list of
-        // intervals and no selection unless there is a warning to give. (A channel's times
-        // increase, so every interval is a positive number and the order is the usual one.)
-        let n = s.len() - 1;
-        let mid = n / 2;
-        let above = s.windows(2).filter(|w| w[1].0 - w[0].0 > threshold).count();
-        if above >= n - mid {
-            let mut dt: Vec<f64> = s.windows(2).map(|w| w[1].0 - w[0].0).collect();
-            // The element a sort would put in the middle, without sorting the rest.
-            let median = *dt.select_nth_unstable_by(mid, f64::total_cmp).1;
-            let origin = trace.origin.clone();
-            trace.warn(format!(
-                "{origin}: {} is sampled every {median:.1} s (median), close to or beyond its {limit} s staleness limit, so it will often read as missing: log fewer PIDs in the app, or set columns.{}.stale_after_s in the column map",
-                ch.column(),
-                ch.column()
-            ));
+        self.last_s[i] = last;
+        self.samples[i] += samples.len();
+    }
+
+    /// Warns for each channel whose median interval is above its threshold.
+    pub fn report(mut self, trace: &mut Trace) {
+        for ch in Channel::ALL {
+            let i = ch.index();
+            if self.samples[i] < 10 {
+                continue;
+            }
+            // The median interval (the element a sort would put at n/2 of the n intervals)
+            // exceeds the threshold exactly when at least n − n/2 intervals do; the intervals
+            // at or below it come first in that order, so the median is the
+            // (n/2 − (n − above))-th of those above. (A channel's times increase, so every
+            // interval is a positive number and the order is the usual one.)
+            let n = self.samples[i] - 1;
+            let mid = n / 2;
+            let above = &mut self.above[i];
+            if above.len() >= n - mid {
+                let k = mid - (n - above.len());
+                let median = *above.select_nth_unstable_by(k, f64::total_cmp).1;
+                let origin = trace.origin.clone();
+                trace.warn(format!(
+                    "{origin}: {} is sampled every {median:.1} s (median), close to or beyond its {} s staleness limit, so it will often read as missing: log fewer PIDs in the app, or set columns.{}.stale_after_s in the column map",
+                    ch.column(),
+                    self.limit_s[i],
+                    ch.column()
+                ));
+            }
         }
     }
 }
@@ -654,12 +704,22 @@ pub fn apply_limits(trace: &mut Trace, map: &ColumnMap) {
 /// its air-fuel ratio runs from about 18 at full load to 70 at idle, so MAF over the
 /// stoichiometric ratio would be two to four times its fuel), with a warning naming the file.
 pub fn drop_maf_fuel_for_lean_burn(trace: &mut Trace, vehicle: &crate::model::Vehicle) {
-    if trace.fuel_from_maf.is_none()
-        || vehicle.engine.kind != crate::model::params::EngineKind::Compression
-    {
+    if !maf_fuel_burns_lean(trace, vehicle) {
         return;
     }
     trace.retain_samples(Channel::FuelRate, |_, _| false);
+    warn_maf_fuel_dropped(trace, vehicle);
+}
+
+/// Whether [`drop_maf_fuel_for_lean_burn`] drops `trace`'s fuel rate: it is derived from the
+/// MAF and `vehicle` burns lean.
+pub fn maf_fuel_burns_lean(trace: &Trace, vehicle: &crate::model::Vehicle) -> bool {
+    trace.fuel_from_maf.is_some()
+        && vehicle.engine.kind == crate::model::params::EngineKind::Compression
+}
+
+/// What [`drop_maf_fuel_for_lean_burn`] says once the fuel rate is dropped.
+pub fn warn_maf_fuel_dropped(trace: &mut Trace, vehicle: &crate::model::Vehicle) {
     trace.fuel_from_maf = None;
     let origin = trace.origin.clone();
     trace.warn(format!(

@@ -92,30 +92,62 @@ impl Plausible {
     /// Drops the unbelievable samples of a trace read from a file (one source per channel),
     /// with one warning per channel naming the first one; returns how many were dropped.
     pub fn retain(&mut self, trace: &mut Trace) -> usize {
-        let mut dropped = 0;
+        let mut tally = Tally::default();
+        self.retain_from(trace, [0; CHANNEL_COUNT], &mut tally);
+        tally.report(self, trace)
+    }
+
+    /// [`Plausible::retain`] on the samples of each channel from `from` on (those a reader
+    /// added since the last call), the dropped ones counted in `tally`, whose
+    /// [`Tally::report`] gives the warnings once the trace is read: a trace read and replayed
+    /// piece by piece is filtered as the whole one would be (each channel's samples are
+    /// checked in order, and only the speed's rate bound has a state, kept here).
+    pub fn retain_from(
+        &mut self,
+        trace: &mut Trace,
+        from: [usize; CHANNEL_COUNT],
+        tally: &mut Tally,
+    ) {
         for ch in Channel::ALL {
             // Without a ceiling only the speed has a bound to check (the rate): every sample
             // of another channel is accepted, so its series is not walked.
             if ch != Channel::Speed && self.ceiling[ch.index()] == f64::INFINITY {
                 continue;
             }
-            let mut first: Option<(f64, f64)> = None;
-            let mut n = 0usize;
+            let (n, first) = &mut tally.dropped[ch.index()];
             let this = &mut *self;
-            trace.retain_samples(ch, |t, v| {
+            trace.retain_samples_from(ch, from[ch.index()], |t, v| {
                 let ok = this.accept(ch, 0, t, v);
                 if !ok {
-                    n += 1;
+                    *n += 1;
                     first.get_or_insert((t, v));
                 }
                 ok
             });
+        }
+    }
+}
+
+/// The samples [`Plausible::retain_from`] dropped per channel: how many, and the first (time
+/// s, value).
+#[derive(Debug, Clone, Default)]
+pub struct Tally {
+    dropped: [(usize, Option<(f64, f64)>); CHANNEL_COUNT],
+}
+
+impl Tally {
+    /// One warning per channel with dropped samples, naming the first; returns how many
+    /// were dropped in all.
+    pub fn report(&self, p: &Plausible, trace: &mut Trace) -> usize {
+        let mut dropped = 0;
+        for ch in Channel::ALL {
+            let (n, first) = self.dropped[ch.index()];
             if let Some((t, v)) = first {
                 dropped += n;
-                let why = if v > self.ceiling[ch.index()] {
+                let why = if v > p.ceiling[ch.index()] {
                     format!(
                         "above what this vehicle can do ({:.1})",
-                        self.ceiling[ch.index()]
+                        p.ceiling[ch.index()]
                     )
                 } else {
                     format!("a jump of more than {MAX_ACCEL_MPS2} m/s²")

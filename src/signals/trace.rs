@@ -93,6 +93,32 @@ impl Trace {
         self.series[ch.index()].retain(|&(t, v)| keep(t, v));
     }
 
+    /// [`Trace::retain_samples`] on the samples of `ch` from index `from` on; those before it
+    /// are kept as they are.
+    pub fn retain_samples_from(
+        &mut self,
+        ch: Channel,
+        from: usize,
+        mut keep: impl FnMut(f64, f64) -> bool,
+    ) {
+        let s = &mut self.series[ch.index()];
+        let from = from.min(s.len());
+        let mut kept = from;
+        for r in from..s.len() {
+            let (t, v) = s[r];
+            if keep(t, v) {
+                s[kept] = (t, v);
+                kept += 1;
+            }
+        }
+        s.truncate(kept);
+    }
+
+    /// How many samples each channel has now (where a reader's next samples will start).
+    pub fn lens(&self) -> [usize; CHANNEL_COUNT] {
+        std::array::from_fn(|i| self.series[i].len())
+    }
+
     /// Records a warning (the first [`MAX_WARNINGS`] in full, all counted).
     pub fn warn(&mut self, msg: String) {
         self.warning_count += 1;
@@ -126,31 +152,12 @@ impl Trace {
     /// Resamples on a grid of step `dt` from the first to the last speed sample, with the
     /// staleness limits `stale_after_s` (the source's own where it gives them).
     pub fn ticks(&self, dt: f64, stale_after_s: [f64; CHANNEL_COUNT]) -> Ticks<'_> {
-        let stale_after_s = self.stale_limits(stale_after_s);
         let (t0, t1) = self.span().unwrap_or((0.0, -1.0));
-        let mut active = [Channel::Speed; CHANNEL_COUNT];
-        let mut n_active = 0;
-        for ch in Channel::ALL {
-            if !self.series[ch.index()].is_empty() {
-                active[n_active] = ch;
-                n_active += 1;
-            }
-        }
-        Ticks {
-            trace: self,
-            dt,
-            t0,
-            t1,
-            k: 0,
-            cursor: [0; CHANNEL_COUNT],
-            stale_after_s,
-            active,
-            n_active,
-            inputs: inputs_from_canonical(&[None; CHANNEL_COUNT]),
-        }
+        let mut r = Resampler::new(self, dt, stale_after_s, t0);
+        r.t1 = t1;
+        Ticks { trace: self, r }
     }
 }
-
 /// One tick of the resampled trace.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tick {
@@ -169,8 +176,19 @@ pub const MAX_SPEED_BRIDGE_S: f64 = 30.0;
 /// Iterator over the ticks of a trace.
 pub struct Ticks<'a> {
     trace: &'a Trace,
+    r: Resampler,
+}
+
+/// The resampler's state, apart from the trace it reads: [`Ticks`] over a whole trace, or a
+/// replay that reads a file piece by piece and drops the samples behind the resampler
+/// ([`crate::replay::incremental`]), giving each tick only once every sample it depends on is read
+/// ([`Resampler::ready`]).
+#[derive(Debug, Clone)]
+pub struct Resampler {
     dt: f64,
     t0: f64,
+    /// Time of the last tick (s): the last speed sample's; infinite while a file is still
+    /// being read.
     t1: f64,
     k: u64,
     cursor: [usize; CHANNEL_COUNT],
@@ -183,6 +201,84 @@ pub struct Ticks<'a> {
     /// The inputs of the last tick, each channel's value converted ([`set_input`]): only the
     /// active channels' inputs change from tick to tick, so only theirs are converted again.
     inputs: Inputs,
+}
+
+impl Resampler {
+    /// Resampling of `trace` from `t0` (s) on a grid of step `dt` with the staleness limits
+    /// `stale_after_s` (the trace's own where it gives them), the last tick not yet known.
+    pub fn new(trace: &Trace, dt: f64, stale_after_s: [f64; CHANNEL_COUNT], t0: f64) -> Self {
+        let mut r = Resampler {
+            dt,
+            t0,
+            t1: f64::INFINITY,
+            k: 0,
+            cursor: [0; CHANNEL_COUNT],
+            stale_after_s: trace.stale_limits(stale_after_s),
+            active: [Channel::Speed; CHANNEL_COUNT],
+            n_active: 0,
+            inputs: inputs_from_canonical(&[None; CHANNEL_COUNT]),
+        };
+        r.take_channels(trace);
+        r
+    }
+
+    /// Adds the channels that have samples now and had none before (kept in
+    /// [`Channel::ALL`]'s order).
+    pub fn take_channels(&mut self, trace: &Trace) {
+        let had = &self.active[..self.n_active];
+        if Channel::ALL
+            .iter()
+            .all(|ch| had.contains(ch) || trace.series[ch.index()].is_empty())
+        {
+            return;
+        }
+        let mut active = [Channel::Speed; CHANNEL_COUNT];
+        let mut n = 0;
+        for ch in Channel::ALL {
+            if had.contains(&ch) || !trace.series[ch.index()].is_empty() {
+                active[n] = ch;
+                n += 1;
+            }
+        }
+        (self.active, self.n_active) = (active, n);
+    }
+
+    /// Time of the first tick (s): the first speed sample's.
+    pub fn t0(&self) -> f64 {
+        self.t0
+    }
+
+    /// The last tick is at `t1` (s): the trace is read to its end.
+    pub fn end_at(&mut self, t1: f64) {
+        self.t1 = t1;
+    }
+
+    /// Whether the next tick depends only on samples `trace` holds: every active channel has
+    /// a sample after it (the one a tick interpolates towards, or the one that ends a hold),
+    /// so no sample still to be read (all later than those read) can change it.
+    pub fn ready(&self, trace: &Trace) -> bool {
+        let t = self.t0 + self.k as f64 * self.dt;
+        self.active[..self.n_active].iter().all(|ch| {
+            trace.series[ch.index()]
+                .last()
+                .is_some_and(|&(tl, _)| tl > t + 1e-9)
+        })
+    }
+
+    /// Drops the samples no later tick reads (those before each channel's cursor).
+    pub fn drop_behind(&mut self, trace: &mut Trace) {
+        for &ch in &self.active[..self.n_active] {
+            let i = ch.index();
+            trace.series[i].drain(..self.cursor[i]);
+            self.cursor[i] = 0;
+        }
+    }
+
+    /// The tick's inputs after [`Resampler::advance`].
+    #[inline]
+    pub fn inputs(&self) -> &Inputs {
+        &self.inputs
+    }
 }
 
 impl Iterator for Ticks<'_> {
@@ -214,13 +310,13 @@ impl Ticks<'_> {
         ages_s: &mut [Option<f64>; CHANNEL_COUNT],
     ) -> Option<(f64, Inputs)> {
         let t = self.advance(ages_s)?;
-        Some((t, self.inputs))
+        Some((t, self.r.inputs))
     }
 
     /// The tick's inputs after [`Ticks::advance`].
     #[inline]
     pub fn inputs(&self) -> &Inputs {
-        &self.inputs
+        &self.r.inputs
     }
 
     /// [`Ticks::next_into`] without copying the inputs out: the next tick's time (s), its
@@ -228,6 +324,19 @@ impl Ticks<'_> {
     /// ~240 bytes of inputs every step was about 1 % of a whole replay).
     #[inline]
     pub fn advance(&mut self, ages_s: &mut [Option<f64>; CHANNEL_COUNT]) -> Option<f64> {
+        self.r.advance(self.trace, ages_s)
+    }
+}
+
+impl Resampler {
+    /// The next tick of `trace` (see [`Ticks::advance`]): its time (s), its inputs then in
+    /// [`Resampler::inputs`]; `None` past the last.
+    #[inline]
+    pub fn advance(
+        &mut self,
+        trace: &Trace,
+        ages_s: &mut [Option<f64>; CHANNEL_COUNT],
+    ) -> Option<f64> {
         let t = self.t0 + self.k as f64 * self.dt;
         if t > self.t1 + 1e-9 {
             return None;
@@ -236,7 +345,7 @@ impl Ticks<'_> {
         let inputs = &mut self.inputs;
         for &ch in &self.active[..self.n_active] {
             let i = ch.index();
-            let s = &self.trace.series[i];
+            let s = &trace.series[i];
             // Advance the cursor to the last sample at or before t (with a little slack for
             // floating-point grid times).
             let c = &mut self.cursor[i];

@@ -1,5 +1,8 @@
 //! Offline replay: the estimator over recorded files, as fast as it can, on the file's own
-//! clock. Diagnose and calibrate drive the same functions.
+//! clock. Diagnose and calibrate drive the same functions; [`incremental`] replays a CSV file as it
+//! is read.
+
+pub mod incremental;
 
 use std::path::Path;
 
@@ -98,15 +101,29 @@ pub fn load_trace_with(
             let r = std::io::BufReader::with_capacity(1 << 16, f);
             load_log_trace(r, &name, vehicle, can)?
         }
-        FileFormat::Csv => {
-            let mut t = read_csv(path, map, vehicle.fuel.density_kg_per_l).map_err(csv_failure)?;
-            crate::signals::long_format::drop_maf_fuel_for_lean_burn(&mut t, vehicle);
-            Plausible::for_vehicle(vehicle).retain(&mut t);
-            t
-        }
+        FileFormat::Csv => filter_csv(
+            read_csv(path, map, vehicle.fuel.density_kg_per_l).map_err(csv_failure)?,
+            vehicle,
+        ),
     };
     check_span(&trace)?;
     Ok(trace)
+}
+
+/// What a CSV file's trace meets once read: the lean-burn rule for a fuel rate derived from
+/// the MAF, then the plausibility bounds (the CAN decoder applies the same bounds to candump
+/// logs as it reads them).
+fn filter_csv(mut t: Trace, vehicle: &Vehicle) -> Trace {
+    crate::signals::long_format::drop_maf_fuel_for_lean_burn(&mut t, vehicle);
+    Plausible::for_vehicle(vehicle).retain(&mut t);
+    t
+}
+
+/// [`filter_csv`] and the span check: a CSV trace as [`load_trace_with`] gives it.
+pub(crate) fn settle_csv(t: Trace, vehicle: &Vehicle) -> anyhow::Result<Trace> {
+    let t = filter_csv(t, vehicle);
+    check_span(&t)?;
+    Ok(t)
 }
 
 /// Reads a recorded file from any reader (standard input, say) in `format`; `origin` names
@@ -121,19 +138,16 @@ pub fn load_trace_from<R: std::io::BufRead>(
 ) -> anyhow::Result<Trace> {
     let trace = match format {
         FileFormat::Candump => load_log_trace(reader, origin, vehicle, can)?,
-        FileFormat::Csv => {
-            let mut t = crate::signals::csv_input::read_csv_from(
+        FileFormat::Csv => filter_csv(
+            crate::signals::csv_input::read_csv_from(
                 reader,
                 origin,
                 map,
                 vehicle.fuel.density_kg_per_l,
             )
-            .map_err(csv_failure)?;
-            crate::signals::long_format::drop_maf_fuel_for_lean_burn(&mut t, vehicle);
-            // The CAN decoder applies the same bounds to candump logs as it reads them.
-            Plausible::for_vehicle(vehicle).retain(&mut t);
-            t
-        }
+            .map_err(csv_failure)?,
+            vehicle,
+        ),
     };
     check_span(&trace)?;
     Ok(trace)
@@ -147,7 +161,7 @@ fn check_span(trace: &Trace) -> anyhow::Result<()> {
 }
 
 /// A CSV reader's error with its exit status: unreadable 4, nothing usable 3.
-fn csv_failure(e: crate::signals::csv_input::CsvError) -> anyhow::Error {
+pub(crate) fn csv_failure(e: crate::signals::csv_input::CsvError) -> anyhow::Error {
     use crate::signals::csv_input::CsvError;
     match e {
         CsvError::Io { .. } => exit::io(e.to_string()),
