@@ -10,7 +10,7 @@
 //! is what [`super::load_trace_with`] and [`super::replay_trace_with`] give for the same
 //! file, in the same order (tested against them): the warnings are said once the file is
 //! read, as they were; a tick is made only once every channel it reads has a sample after it
-//! ([`Resampler::ready`]), so the samples still to come cannot change it.
+//! ([`Resampler::horizon_s`]), so the samples still to come cannot change it.
 
 use std::path::Path;
 
@@ -177,7 +177,14 @@ fn tick(
     s: &mut Summary,
     sink: &mut impl FnMut(&StreamRecord),
 ) {
-    while !more || r.ready(trace) {
+    // Every tick before the horizon is decided by the samples read; once the file is read,
+    // every tick is.
+    let horizon_s = if more {
+        r.horizon_s(trace)
+    } else {
+        f64::INFINITY
+    };
+    while r.next_s() + 1e-9 < horizon_s {
         let rec = match rec {
             Some(rec) => {
                 let Some(time_s) = r.advance(trace, &mut rec.ages_s) else {

@@ -182,7 +182,7 @@ pub struct Ticks<'a> {
 /// The resampler's state, apart from the trace it reads: [`Ticks`] over a whole trace, or a
 /// replay that reads a file piece by piece and drops the samples behind the resampler
 /// ([`crate::replay::incremental`]), giving each tick only once every sample it depends on is read
-/// ([`Resampler::ready`]).
+/// ([`Resampler::horizon_s`]).
 #[derive(Debug, Clone)]
 pub struct Resampler {
     dt: f64,
@@ -253,16 +253,24 @@ impl Resampler {
         self.t1 = t1;
     }
 
-    /// Whether the next tick depends only on samples `trace` holds: every active channel has
-    /// a sample after it (the one a tick interpolates towards, or the one that ends a hold),
-    /// so no sample still to be read (all later than those read) can change it.
-    pub fn ready(&self, trace: &Trace) -> bool {
-        let t = self.t0 + self.k as f64 * self.dt;
-        self.active[..self.n_active].iter().all(|ch| {
-            trace.series[ch.index()]
-                .last()
-                .is_some_and(|&(tl, _)| tl > t + 1e-9)
-        })
+    /// The time before which a tick depends only on samples `trace` holds (s): the earliest
+    /// of the active channels' last samples. A tick at t with t + 10⁻⁹ below it has a sample
+    /// after it in every channel (the one it interpolates towards, or the one that ends a
+    /// hold), so no sample still to be read (all later than those read) can change it.
+    pub fn horizon_s(&self, trace: &Trace) -> f64 {
+        self.active[..self.n_active]
+            .iter()
+            .map(|ch| {
+                trace.series[ch.index()]
+                    .last()
+                    .map_or(f64::NEG_INFINITY, |s| s.0)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Time of the next tick (s).
+    pub fn next_s(&self) -> f64 {
+        self.t0 + self.k as f64 * self.dt
     }
 
     /// Drops the samples no later tick reads (those before each channel's cursor).
