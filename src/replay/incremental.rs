@@ -58,7 +58,8 @@ pub struct Streamed {
 /// with the exit status [`super::load_trace_with`] gives it.
 pub fn open<'m>(path: &Path, map: &'m ColumnMap, vehicle: &Vehicle) -> anyhow::Result<Opened<'m>> {
     let density = vehicle.fuel.density_kg_per_l;
-    match open_csv_file(path, map, density).map_err(csv_failure)? {
+    // Room for a piece and the samples the resampler still holds from the one before.
+    match open_csv_file(path, map, density, 2 * CHUNK_ROWS).map_err(csv_failure)? {
         CsvOpen::Whole(t) => Ok(Opened::Whole(super::settle_csv(t, vehicle)?)),
         CsvOpen::Rows(rows, trace) => Ok(Opened::Stream(IncrementalCsv { rows, trace, map })),
     }

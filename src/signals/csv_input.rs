@@ -29,14 +29,18 @@ pub fn read_csv(
     read_csv_with(file, &p, map, vehicle_density_kg_per_l, true, Some(len))
 }
 
-/// [`read_csv`] opened, not read ([`CsvOpen`]): a wide file is then read row by row.
+/// [`read_csv`] opened, not read ([`CsvOpen`]): a wide file is then read row by row, its
+/// series sized for at most `window_rows` rows (a reader that drops the samples it has used
+/// needs no room for the whole file).
 pub(crate) fn open_csv_file<'m>(
     path: &Path,
     map: &'m ColumnMap,
     vehicle_density_kg_per_l: f64,
+    window_rows: usize,
 ) -> Result<CsvOpen<'m, std::fs::File>, CsvError> {
     let (file, p, len) = open_file(path)?;
-    open_csv(file, &p, map, vehicle_density_kg_per_l, true, Some(len))
+    let size = Some((len, window_rows));
+    open_csv(file, &p, map, vehicle_density_kg_per_l, true, size)
 }
 
 /// The file at `path` opened, its name in messages and its length, refused above
@@ -85,14 +89,8 @@ fn read_csv_with<R: std::io::Read>(
     plain: bool,
     file_bytes: Option<u64>,
 ) -> Result<Trace, CsvError> {
-    match open_csv(
-        reader,
-        origin,
-        map,
-        vehicle_density_kg_per_l,
-        plain,
-        file_bytes,
-    )? {
+    let size = file_bytes.map(|len| (len, usize::MAX));
+    match open_csv(reader, origin, map, vehicle_density_kg_per_l, plain, size)? {
         CsvOpen::Whole(t) => Ok(t),
         CsvOpen::Rows(mut rows, mut trace) => {
             while rows.read_rows(&mut trace, usize::MAX) {}
@@ -136,15 +134,16 @@ fn format_error(origin: &str, message: String) -> CsvError {
     }
 }
 
-/// Opens CSV text from `reader` (see [`CsvOpen`]); `origin` names it in messages, `plain` and
-/// `file_bytes` as [`read_csv_with`] takes them.
+/// Opens CSV text from `reader` (see [`CsvOpen`]); `origin` names it in messages, `plain` as
+/// [`read_csv_with`] takes it; `size`, the file's length (bytes) and the most rows to make
+/// room for, where the length is known.
 pub(crate) fn open_csv<'m, R: std::io::Read>(
     reader: R,
     origin: &str,
     map: &'m ColumnMap,
     vehicle_density_kg_per_l: f64,
     plain: bool,
-    file_bytes: Option<u64>,
+    size: Option<(u64, usize)>,
 ) -> Result<CsvOpen<'m, R>, CsvError> {
     let fmt = |message: String| format_error(origin, message);
     // OBD-app exports: a long-format file read without a map gets the built-in long map.
@@ -286,9 +285,9 @@ pub(crate) fn open_csv<'m, R: std::io::Read>(
             );
         }
     }
-    if let Some(len) = file_bytes {
+    if let Some((len, most_rows)) = size {
         let read: Vec<Channel> = cols.iter().filter_map(|c| c.0).collect();
-        let rows = rows_estimate(&head, len, read.len());
+        let rows = rows_estimate(&head, len, read.len()).min(most_rows);
         for &ch in &read {
             trace.reserve(ch, rows);
         }
