@@ -567,8 +567,9 @@ struct RecordSink<'a> {
 }
 
 impl RecordSink<'_> {
-    /// Takes one record. Always inlined into the replay loop (a call a step, passing the
-    /// record's address, was 3 % of a whole replay).
+    /// Takes one record. Always inlined into the replay loop, as the trip statistics were
+    /// before the sink had a type (out of line: a call a step, 1.8 M instructions of a 10 Hz
+    /// UDDS×10 replay).
     #[inline(always)]
     fn take(&mut self, r: &StreamRecord) {
         self.stats.record(r, STEP_S);

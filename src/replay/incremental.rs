@@ -411,12 +411,8 @@ mod tests {
             "not derived from the MAF",
             "no data rows",
             "the times run from",
-            "no estimator step",
         ] {
-            assert!(
-                seen.contains(what) || what == "no estimator step",
-                "no file gave `{what}`"
-            );
+            assert!(seen.contains(what), "no file gave `{what}`");
         }
     }
 

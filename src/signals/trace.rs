@@ -59,7 +59,8 @@ impl Trace {
 
     /// Makes room for `n` more samples of `ch`, so that a reader that knows about how many rows
     /// are coming fills each series without growing it again and again (each growth past the
-    /// allocator's small sizes moved the series to new pages: about 3 % of a whole replay).
+    /// allocator's small sizes moved the series to new pages: about 1 ms of a 137,000-row
+    /// replay).
     pub fn reserve(&mut self, ch: Channel, n: usize) {
         self.series[ch.index()].reserve(n);
     }
