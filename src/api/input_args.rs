@@ -43,7 +43,8 @@ pub struct CanInputArgs {
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct JobsArgs {
     /// Trips run at once (default: the number of cores); the results are the same for any
-    /// number.
+    /// number. With one CSV file and 2 or more, `replay` reads it on a thread of its own
+    /// beside the model's; `-j 1` keeps everything on one thread.
     #[arg(short = 'j', long = "jobs", value_name = "N")]
     pub jobs: Option<usize>,
 }

@@ -167,6 +167,9 @@ impl Replay {
             None => None,
         };
         let names: Vec<String> = sources.iter().map(Source::name).collect();
+        // One trip with a core to spare reads its file on a thread of its own; several share
+        // the cores a trip each.
+        let two_threads = self.jobs > 1 && sources.len() == 1;
         obs.begin("replay", sources.len() as u64);
         let obs = std::cell::RefCell::new(obs);
         let run = crate::batch::run_ordered(
@@ -174,7 +177,7 @@ impl Replay {
             sources.len(),
             |i| {
                 let out = out_paths.as_ref().map(|p| p[i].as_path());
-                self.one(&sources[i], &names[i], out)
+                self.one(&sources[i], &names[i], out, two_threads)
             },
             |i| obs.borrow_mut().advance(1, &names[i]),
             |i, (said, result)| {
@@ -191,15 +194,17 @@ impl Replay {
         run
     }
 
-    /// One trip: read, replay, its row and records, its stream file at `out`.
+    /// One trip: read, replay, its row and records, its stream file at `out`; a file replayed
+    /// as it is read is read on a thread of its own with `two_threads`.
     fn one(
         &self,
         src: &Source,
         name: &str,
         out: Option<&Path>,
+        two_threads: bool,
     ) -> (Vec<Message>, anyhow::Result<Trip>) {
         if let Some(path) = self.incremental(src) {
-            return self.one_as_read(path, name, out);
+            return self.one_as_read(path, name, out, two_threads);
         }
         let (trace, mut said) = match source::read(src, &self.prepared, &self.vehicle) {
             Ok(t) => t,
@@ -231,6 +236,7 @@ impl Replay {
         path: &Path,
         name: &str,
         out: Option<&Path>,
+        two_threads: bool,
     ) -> (Vec<Message>, anyhow::Result<Trip>) {
         let opened = match incremental::open(path, &self.prepared.reader.columns, &self.vehicle) {
             Ok(o) => o,
@@ -247,7 +253,9 @@ impl Replay {
         };
         let mut said = Vec::new();
         let result = self.replay_with(name, out, &mut said, |stream_fields, sink| {
-            let done = csv.run(&self.vehicle, &self.opts, stream_fields, |r| sink.take(r))?;
+            let done = csv.run(&self.vehicle, &self.opts, stream_fields, two_threads, |r| {
+                sink.take(r)
+            })?;
             super::load::log_read(&done.trace, done.span);
             Ok((done.summary, source::messages(&done.trace)))
         });

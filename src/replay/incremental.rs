@@ -11,17 +11,22 @@
 //! file, in the same order (tested against them): the warnings are said once the file is
 //! read, as they were; a tick is made only once every channel it reads has a sample after it
 //! ([`Resampler::horizon_s`]), so the samples still to come cannot change it.
+//!
+//! The replay is two halves, the reading ([`Reader`]: rows, filters, resampler) and the
+//! stepping ([`Stepper`]: estimator, summary, sink), so that the reading can run on a thread
+//! of its own ([`super::pipeline`]) where a core is free, handing over the same ticks.
 
 use std::path::Path;
 
 use super::{csv_failure, ReplayOptions, STEP_S};
 use crate::estimator::Estimator;
+use crate::estimator::Inputs;
 use crate::exit;
 use crate::model::Vehicle;
 use crate::signals::csv_input::{open_csv_file, CsvOpen, WideCsv};
 use crate::signals::long_format::{maf_fuel_burns_lean, warn_maf_fuel_dropped, SparseCheck};
 use crate::signals::plausible::{Plausible, Tally};
-use crate::signals::trace::Resampler;
+use crate::signals::trace::{inputs_from_canonical, set_input, ChannelSample, Resampler};
 use crate::signals::{Channel, ColumnMap, Trace, CHANNEL_COUNT};
 use crate::stream::StreamRecord;
 use crate::summary::Summary;
@@ -68,15 +73,18 @@ pub fn open<'m>(path: &Path, map: &'m ColumnMap, vehicle: &Vehicle) -> anyhow::R
 impl IncrementalCsv<'_> {
     /// Reads and replays the file with a fresh estimator, `sink` seeing every record, as
     /// [`super::replay_trace_with`] over [`super::load_trace_with`]'s trace would; the file's
-    /// errors (no rows, no speed, a span too long) come once it is read.
+    /// errors (no rows, no speed, a span too long) come once it is read. With `two_threads`
+    /// the reading runs on a thread of its own beside the stepping ([`super::pipeline`]): the
+    /// same records, summary, warnings and errors, sooner where a core is free.
     pub fn run(
         self,
         vehicle: &Vehicle,
         opts: &ReplayOptions,
         stream_fields: bool,
+        two_threads: bool,
         sink: impl FnMut(&StreamRecord),
     ) -> anyhow::Result<Streamed> {
-        self.run_in_pieces(vehicle, opts, stream_fields, CHUNK_ROWS, sink)
+        self.run_in_pieces(vehicle, opts, stream_fields, CHUNK_ROWS, two_threads, sink)
     }
 
     /// [`IncrementalCsv::run`] reading `chunk_rows` rows at a time (the tests cut files into
@@ -87,62 +95,128 @@ impl IncrementalCsv<'_> {
         opts: &ReplayOptions,
         stream_fields: bool,
         chunk_rows: usize,
-        mut sink: impl FnMut(&StreamRecord),
+        two_threads: bool,
+        sink: impl FnMut(&StreamRecord),
     ) -> anyhow::Result<Streamed> {
+        let mut reader = Reader::new(self, vehicle, opts);
+        let mut stepper = Stepper::new(&reader.trace.origin, vehicle, opts, stream_fields, sink);
+        if two_threads {
+            reader = super::pipeline::read_beside(reader, chunk_rows, &mut stepper);
+        } else {
+            while reader.piece(chunk_rows, &mut stepper) {}
+        }
+        let (trace, span) = reader.finish(vehicle)?;
+        let mut s = stepper.summary;
+        s.input_warnings = trace.warning_count;
+        s.close();
+        Ok(Streamed {
+            summary: s,
+            trace,
+            span,
+        })
+    }
+}
+
+/// Where the reading half hands its ticks: the stepping half itself ([`Stepper`]), or a
+/// batch for the stepping thread ([`super::pipeline`]).
+pub(super) trait TickOut {
+    /// Takes the next tick of `trace` from `r`; false past the last.
+    fn tick(&mut self, r: &mut Resampler, trace: &Trace) -> bool;
+}
+
+/// The reading half of a streamed replay: the rows, the filters and the resampler.
+pub(super) struct Reader<'m> {
+    rows: Box<WideCsv<'m, std::fs::File>>,
+    trace: Trace,
+    /// A fuel rate from the MAF is dropped (a lean-burn engine).
+    lean: bool,
+    sparse: SparseCheck,
+    plausible: Plausible,
+    tally: Tally,
+    resampler: Option<Resampler>,
+    any_speed: bool,
+    too_long: bool,
+    stale_after_s: [f64; CHANNEL_COUNT],
+}
+
+impl<'m> Reader<'m> {
+    /// The reading half of replaying `csv` for `vehicle`.
+    fn new(csv: IncrementalCsv<'m>, vehicle: &Vehicle, opts: &ReplayOptions) -> Self {
         let IncrementalCsv {
-            mut rows,
+            rows,
             mut trace,
             map,
-        } = self;
+        } = csv;
         let lean = maf_fuel_burns_lean(&trace, vehicle);
-        let mut sparse = SparseCheck::new(&mut trace, map);
-        let mut plausible = Plausible::for_vehicle(vehicle);
-        let mut tally = Tally::default();
-        let mut est = Estimator::new(vehicle, opts.config);
-        est.set_stream_fields(stream_fields);
-        let mut s = Summary::start(&trace.origin, vehicle, 0);
-        let mut resampler: Option<Resampler> = None;
-        let mut rec: Option<StreamRecord> = None;
-        let mut any_speed = false;
-        let mut too_long = false;
-        loop {
-            let from = trace.lens();
-            let more = rows.read_rows(&mut trace, chunk_rows);
-            // The filters in the order the whole trace meets them: the sparse-sampling check
-            // on what was read, the lean-burn rule, the plausibility bounds.
-            for ch in Channel::ALL {
-                let new = &trace.series(ch)[from[ch.index()]..];
-                any_speed |= ch == Channel::Speed && !new.is_empty();
-                sparse.feed(ch, new);
-            }
-            if lean {
-                let i = Channel::FuelRate.index();
-                trace.retain_samples_from(Channel::FuelRate, from[i], |_, _| false);
-            }
-            plausible.retain_from(&mut trace, from, &mut tally);
-            if resampler.is_none() {
-                if let Some(&(t0, _)) = trace.series(Channel::Speed).first() {
-                    resampler = Some(Resampler::new(&trace, STEP_S, opts.stale_after_s, t0));
-                }
-            }
-            if let Some(r) = resampler.as_mut() {
-                r.take_channels(&trace);
-                let last = trace.series(Channel::Speed).last().map_or(r.t0(), |s| s.0);
-                // A span the whole trace would refuse is refused once the file is read; no
-                // tick is made over it meanwhile.
-                too_long |= crate::limits::check_span("", r.t0(), last).is_err();
-                if !more {
-                    r.end_at(last);
-                }
-                if !too_long {
-                    tick(r, &trace, more, &mut est, &mut rec, &mut s, &mut sink);
-                    r.drop_behind(&mut trace);
-                }
-            }
-            if !more {
-                break;
+        let sparse = SparseCheck::new(&mut trace, map);
+        Reader {
+            rows,
+            trace,
+            lean,
+            sparse,
+            plausible: Plausible::for_vehicle(vehicle),
+            tally: Tally::default(),
+            resampler: None,
+            any_speed: false,
+            too_long: false,
+            stale_after_s: opts.stale_after_s,
+        }
+    }
+
+    /// Reads up to `chunk_rows` rows and hands `out` every tick they decide; false once the
+    /// file is read (every tick then handed).
+    pub(super) fn piece(&mut self, chunk_rows: usize, out: &mut impl TickOut) -> bool {
+        let trace = &mut self.trace;
+        let from = trace.lens();
+        let more = self.rows.read_rows(trace, chunk_rows);
+        // The filters in the order the whole trace meets them: the sparse-sampling check on
+        // what was read, the lean-burn rule, the plausibility bounds.
+        for ch in Channel::ALL {
+            let new = &trace.series(ch)[from[ch.index()]..];
+            self.any_speed |= ch == Channel::Speed && !new.is_empty();
+            self.sparse.feed(ch, new);
+        }
+        if self.lean {
+            let i = Channel::FuelRate.index();
+            trace.retain_samples_from(Channel::FuelRate, from[i], |_, _| false);
+        }
+        self.plausible.retain_from(trace, from, &mut self.tally);
+        if self.resampler.is_none() {
+            if let Some(&(t0, _)) = trace.series(Channel::Speed).first() {
+                self.resampler = Some(Resampler::new(trace, STEP_S, self.stale_after_s, t0));
             }
         }
+        if let Some(r) = self.resampler.as_mut() {
+            r.take_channels(trace);
+            let last = trace.series(Channel::Speed).last().map_or(r.t0(), |s| s.0);
+            // A span the whole trace would refuse is refused once the file is read; no tick
+            // is made over it meanwhile.
+            self.too_long |= crate::limits::check_span("", r.t0(), last).is_err();
+            if !more {
+                r.end_at(last);
+            }
+            if !self.too_long {
+                tick(r, trace, more, out);
+                r.drop_behind(trace);
+            }
+        }
+        more
+    }
+
+    /// The checks and warnings once the file is read: the trace as it ends and the span of
+    /// its speed samples, or the file's error.
+    fn finish(self, vehicle: &Vehicle) -> anyhow::Result<(Trace, Option<(f64, f64)>)> {
+        let Reader {
+            rows,
+            mut trace,
+            lean,
+            sparse,
+            plausible,
+            tally,
+            resampler,
+            any_speed,
+            ..
+        } = self;
         rows.finish(&trace, any_speed).map_err(csv_failure)?;
         sparse.report(&mut trace);
         if lean {
@@ -156,28 +230,13 @@ impl IncrementalCsv<'_> {
         if let Some((a, b)) = span {
             crate::limits::check_span(&trace.origin, a, b).map_err(exit::data)?;
         }
-        s.input_warnings = trace.warning_count;
-        s.close();
-        Ok(Streamed {
-            summary: s,
-            trace,
-            span,
-        })
+        Ok((trace, span))
     }
 }
 
 /// Makes the ticks the samples read decide (all of them once the file is read, `more`
-/// false), each stepped into the one record, summarised and handed to `sink` as
-/// [`super::replay_trace_with`] does.
-fn tick(
-    r: &mut Resampler,
-    trace: &Trace,
-    more: bool,
-    est: &mut Estimator,
-    rec: &mut Option<StreamRecord>,
-    s: &mut Summary,
-    sink: &mut impl FnMut(&StreamRecord),
-) {
+/// false), each handed to `out`.
+fn tick(r: &mut Resampler, trace: &Trace, more: bool, out: &mut impl TickOut) {
     // Every tick before the horizon is decided by the samples read; once the file is read,
     // every tick is.
     let horizon_s = if more {
@@ -186,30 +245,108 @@ fn tick(
         f64::INFINITY
     };
     while r.next_s() + 1e-9 < horizon_s {
-        let rec = match rec {
-            Some(rec) => {
-                let Some(time_s) = r.advance(trace, &mut rec.ages_s) else {
-                    return;
-                };
-                rec.time_s = time_s;
-                est.step_into(r.inputs(), STEP_S, &mut rec.estimate);
-                &*rec
+        if !out.tick(r, trace) {
+            return;
+        }
+    }
+}
+
+/// The stepping half of a streamed replay: each tick stepped into the one record,
+/// summarised and handed to the sink, as [`super::replay_trace_with`] does.
+pub(super) struct Stepper<F> {
+    est: Estimator,
+    /// The inputs of the last tick handed over from another thread (only the active
+    /// channels' change from tick to tick, as in the [`Resampler`]).
+    inputs: Inputs,
+    rec: StreamRecord,
+    summary: Summary,
+    sink: F,
+}
+
+impl<F: FnMut(&StreamRecord)> Stepper<F> {
+    /// A fresh estimator for `vehicle` and a summary of the trip read from `origin`.
+    fn new(
+        origin: &str,
+        vehicle: &Vehicle,
+        opts: &ReplayOptions,
+        stream_fields: bool,
+        sink: F,
+    ) -> Self {
+        let mut est = Estimator::new(vehicle, opts.config);
+        est.set_stream_fields(stream_fields);
+        Stepper {
+            est,
+            inputs: inputs_from_canonical(&[None; CHANNEL_COUNT]),
+            rec: StreamRecord {
+                time_s: 0.0,
+                unix_time_s: None,
+                estimate: Default::default(),
+                ages_s: [None; CHANNEL_COUNT],
+            },
+            summary: Summary::start(origin, vehicle, 0),
+            sink,
+        }
+    }
+
+    /// Steps the ticks at `times_s` (s) handed over from another thread
+    /// ([`super::pipeline`]) as `samples` of `channels` ([`Resampler::advance_samples`]).
+    pub(super) fn take(
+        &mut self,
+        channels: &[Channel],
+        times_s: &[f64],
+        samples: &[ChannelSample],
+    ) {
+        let n = channels.len();
+        let Stepper {
+            est,
+            inputs,
+            rec,
+            summary,
+            sink,
+        } = self;
+        for (k, &time_s) in times_s.iter().enumerate() {
+            for (&ch, s) in channels.iter().zip(&samples[k * n..(k + 1) * n]) {
+                rec.ages_s[ch.index()] = s.age_s;
+                set_input(inputs, ch, s.value);
             }
-            None => {
-                let mut ages_s = [None; CHANNEL_COUNT];
-                let Some(time_s) = r.advance(trace, &mut ages_s) else {
-                    return;
-                };
-                &*rec.insert(StreamRecord {
-                    time_s,
-                    unix_time_s: None,
-                    estimate: est.step(r.inputs(), STEP_S),
-                    ages_s,
-                })
-            }
+            step(est, rec, summary, sink, time_s, inputs);
+        }
+    }
+}
+
+/// Steps the tick at `time_s` (s) with `inputs` (its ages already in `rec`) into `rec`,
+/// summarised and handed to `sink`.
+#[inline(always)]
+fn step(
+    est: &mut Estimator,
+    rec: &mut StreamRecord,
+    summary: &mut Summary,
+    sink: &mut impl FnMut(&StreamRecord),
+    time_s: f64,
+    inputs: &Inputs,
+) {
+    rec.time_s = time_s;
+    est.step_into(inputs, STEP_S, &mut rec.estimate);
+    summary.record(rec.time_s, &rec.estimate, STEP_S);
+    sink(rec);
+}
+
+impl<F: FnMut(&StreamRecord)> TickOut for Stepper<F> {
+    #[inline]
+    fn tick(&mut self, r: &mut Resampler, trace: &Trace) -> bool {
+        let Some(time_s) = r.advance(trace, &mut self.rec.ages_s) else {
+            return false;
         };
-        s.record(rec.time_s, &rec.estimate, STEP_S);
-        sink(rec);
+        let s = self;
+        step(
+            &mut s.est,
+            &mut s.rec,
+            &mut s.summary,
+            &mut s.sink,
+            time_s,
+            r.inputs(),
+        );
+        true
     }
 }
 
@@ -308,6 +445,7 @@ mod tests {
         v: &Vehicle,
         opts: &ReplayOptions,
         n: usize,
+        two: bool,
     ) -> String {
         let csv = match open(path, map, v) {
             Ok(Opened::Stream(c)) => c,
@@ -315,7 +453,7 @@ mod tests {
             Err(e) => return format!("error {e:#}"),
         };
         let mut recs = Vec::new();
-        match csv.run_in_pieces(v, opts, true, n, |r| recs.push(format!("{r:?}"))) {
+        match csv.run_in_pieces(v, opts, true, n, two, |r| recs.push(format!("{r:?}"))) {
             Ok(d) => {
                 let t = &d.trace;
                 format!(
@@ -391,13 +529,15 @@ mod tests {
                 let want = whole(&path, map, v, &opts);
                 seen.push_str(&want);
                 for n in [1, 2, 3, 7, 64, 4096] {
-                    let got = in_pieces(&path, map, v, &opts, n);
-                    assert!(
-                        got == want,
-                        "file {k} in pieces of {n} under {:?}:\n{}",
-                        v.engine.kind,
-                        first_difference(&want, &got)
-                    );
+                    for two in [false, true] {
+                        let got = in_pieces(&path, map, v, &opts, n, two);
+                        assert!(
+                            got == want,
+                            "file {k} in pieces of {n} (two threads: {two}) under {:?}:\n{}",
+                            v.engine.kind,
+                            first_difference(&want, &got)
+                        );
+                    }
                 }
             }
         }

@@ -2,7 +2,9 @@
 //! clock. Diagnose and calibrate drive the same functions; [`incremental`] replays a CSV file as it
 //! is read.
 
+mod handoff;
 pub mod incremental;
+mod pipeline;
 
 use std::path::Path;
 

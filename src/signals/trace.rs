@@ -346,6 +346,37 @@ impl Resampler {
         trace: &Trace,
         ages_s: &mut [Option<f64>; CHANNEL_COUNT],
     ) -> Option<f64> {
+        self.advance_each(trace, |inputs, ch, value, age_s| {
+            ages_s[ch.index()] = age_s;
+            set_input(inputs, ch, value);
+        })
+    }
+
+    /// The next tick of `trace` as its active channels' samples ([`Resampler::active`]'s
+    /// order), appended to `out`: its time (s); `None` past the last. [`set_input`] of each
+    /// gives [`Resampler::advance`]'s inputs (the reading thread of a replay on two threads
+    /// hands these over, a tenth of the size of the inputs and ages).
+    #[inline]
+    pub fn advance_samples(&mut self, trace: &Trace, out: &mut Vec<ChannelSample>) -> Option<f64> {
+        self.advance_each(trace, |_, _, value, age_s| {
+            out.push(ChannelSample { value, age_s });
+        })
+    }
+
+    /// The channels a tick reads, in [`Channel::ALL`]'s order (only those with samples; more
+    /// may join as a file is read, [`Resampler::take_channels`]).
+    pub fn active(&self) -> &[Channel] {
+        &self.active[..self.n_active]
+    }
+
+    /// The next tick: each active channel's value (`None`: none) and age (`None`: no sample
+    /// yet) handed to `put` with the inputs; its time (s), `None` past the last.
+    #[inline(always)]
+    fn advance_each(
+        &mut self,
+        trace: &Trace,
+        mut put: impl FnMut(&mut Inputs, Channel, Option<f64>, Option<f64>),
+    ) -> Option<f64> {
         let t = self.t0 + self.k as f64 * self.dt;
         if t > self.t1 + 1e-9 {
             return None;
@@ -362,17 +393,14 @@ impl Resampler {
                 *c += 1;
             }
             let Some(&(ta, va)) = s.get(*c) else {
-                ages_s[i] = None;
-                set_input(inputs, ch, None);
+                put(inputs, ch, None, None);
                 continue;
             };
             if ta > t + 1e-9 {
-                ages_s[i] = None;
-                set_input(inputs, ch, None);
+                put(inputs, ch, None, None);
                 continue;
             }
             let age = (t - ta).max(0.0);
-            ages_s[i] = Some(age);
             if age > self.stale_after_s[i] {
                 // A gap in the speed (a logger's link drop-out) is bridged, not read as a stop:
                 // speed is the one input the model cannot supply, and a zero would make the car
@@ -384,7 +412,7 @@ impl Resampler {
                     }
                     _ => None,
                 };
-                set_input(inputs, ch, bridged);
+                put(inputs, ch, bridged, Some(age));
                 continue;
             }
             let v = match s.get(*c + 1) {
@@ -395,10 +423,18 @@ impl Resampler {
                 }
                 _ => va,
             };
-            set_input(inputs, ch, Some(v));
+            put(inputs, ch, Some(v), Some(age));
         }
         Some(t)
     }
+}
+
+/// One channel at one tick, as [`Resampler::advance_samples`] gives it: its value in the
+/// channel's canonical unit (`None`: no value) and its sample's age (s; `None`: no sample).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChannelSample {
+    pub value: Option<f64>,
+    pub age_s: Option<f64>,
 }
 
 /// The straight line through (ta, va) and (tb, vb) at t: va + (vb − va)·(t − ta)/(tb − ta),
@@ -430,7 +466,7 @@ pub fn inputs_from_canonical(vals: &[Option<f64>; CHANNEL_COUNT]) -> Inputs {
 /// none, which for speed is a standstill); [`inputs_from_canonical`] channel by channel, so
 /// that the resampler updates only the channels a trace has.
 #[inline]
-fn set_input(x: &mut Inputs, ch: Channel, v: Option<f64>) {
+pub(crate) fn set_input(x: &mut Inputs, ch: Channel, v: Option<f64>) {
     match ch {
         Channel::Speed => x.speed_mps = scaled(v.unwrap_or(0.0).max(0.0), 3.6),
         Channel::EngineRpm => x.engine_rpm = v,
