@@ -14,8 +14,9 @@ With --fueltwin BIN it also times the whole process, side by side in the same ru
 repeated --whole-repeats times (10: 136,990 steps at 10 Hz) through FASTSim's run() against
 `fueltwin replay FILE` as a process (start, vehicle file, CSV parsing, every step, summary;
 wall time and CPU time, each the best of --whole-runs; the CPU-time ratio is the steadier
-one on a loaded machine), and `fueltwin replay FILE --out est.csv` with the
-estimate stream written. With --candump LOG it times `fueltwin replay LOG` too and gives
+one on a loaded machine), the same with `-j 1` (one thread: by default the file is read on a
+thread of its own beside the model's, which uses a second core), and `fueltwin replay FILE
+--out est.csv` with the estimate stream written. With --candump LOG it times `fueltwin replay LOG` too and gives
 frames (lines) per second. The machine's load average is printed with the figures.
 
 Fuel economy is given in miles per gallon of gasoline equivalent at 33.7 kWh per gallon (the
@@ -144,6 +145,8 @@ def whole_process(a, veh, params):
     out = os.path.join(a.work, "whole.est.csv")
     base = [a.fueltwin, "-q", "replay", path, "--vehicle", a.vehicle]
     ft_wall, ft_cpu = time_process(base, a.whole_runs)
+    # One thread (`-j 1`): a file is otherwise read on a thread beside the model's.
+    ft1_wall, ft1_cpu = time_process(base + ["-j", "1"], a.whole_runs)
     ft_out_wall, ft_out_cpu = time_process(base + ["--out", out], a.whole_runs)
     r = {
         "trace": f"UDDS x{a.whole_repeats} at 10 Hz",
@@ -157,6 +160,10 @@ def whole_process(a, veh, params):
         "fueltwin_process_with_out_s": ft_out_wall,
         "fueltwin_process_with_out_cpu_s": ft_out_cpu,
         "ratio": fs_best / ft_wall,
+        "fueltwin_process_one_thread_s": ft1_wall,
+        "fueltwin_process_one_thread_cpu_s": ft1_cpu,
+        "ratio_one_thread": fs_best / ft1_wall,
+        "ratio_one_thread_cpu": fs_cpu[0] / ft1_cpu,
         "ratio_with_out": fs_best / ft_out_wall,
         "load_average_before": load_before,
         "load_average_after": load_average(),
@@ -276,6 +283,11 @@ def main():
             f"  fueltwin replay FILE (process, wall)     {w['fueltwin_process_s'] * 1e3:9.1f} ms"
             f"  (CPU {w['fueltwin_process_cpu_s'] * 1e3:.0f} ms)   {w['ratio']:6.1f}x"
             f"  (by CPU time {w['ratio_cpu']:.1f}x)"
+        )
+        print(
+            f"  fueltwin replay FILE -j 1 (one thread)   {w['fueltwin_process_one_thread_s'] * 1e3:9.1f} ms"
+            f"  (CPU {w['fueltwin_process_one_thread_cpu_s'] * 1e3:.0f} ms)   {w['ratio_one_thread']:6.1f}x"
+            f"  (by CPU time {w['ratio_one_thread_cpu']:.1f}x)"
         )
         print(
             f"  fueltwin replay FILE --out est.csv       {w['fueltwin_process_with_out_s'] * 1e3:9.1f} ms"

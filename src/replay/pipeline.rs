@@ -25,6 +25,9 @@ const BATCH: usize = 512;
 /// thread has work while the reader reads the next piece.
 const QUEUED: usize = 16;
 
+/// Rows of the first piece read: a tenth of the usual, so that stepping starts sooner.
+const FIRST_ROWS: usize = 400;
+
 /// Ticks as the reading thread hands them over: their times and, for each, the samples of
 /// the channels read then ([`Resampler::advance_samples`]).
 struct Batch {
@@ -68,7 +71,11 @@ pub(super) fn read_beside<'m, F: FnMut(&StreamRecord)>(
                     queue,
                     gone: false,
                 };
-                while reader.piece(chunk_rows, &mut out) && !out.gone {}
+                // A short first piece: the stepping thread waits for it with nothing to do.
+                let mut more = reader.piece(chunk_rows.min(FIRST_ROWS), &mut out);
+                while more && !out.gone {
+                    more = reader.piece(chunk_rows, &mut out);
+                }
                 out.send();
                 Some(reader)
             });
