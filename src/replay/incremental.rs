@@ -19,8 +19,7 @@
 use std::path::Path;
 
 use super::{csv_failure, ReplayOptions, STEP_S};
-use crate::estimator::Estimator;
-use crate::estimator::Inputs;
+use crate::estimator::{Estimator, Inputs};
 use crate::exit;
 use crate::model::Vehicle;
 use crate::signals::csv_input::{open_csv_file, CsvOpen, WideCsv};
