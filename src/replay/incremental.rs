@@ -56,6 +56,9 @@ pub struct Streamed {
     pub summary: Summary,
     pub trace: Trace,
     pub span: Option<(f64, f64)>,
+    /// The most samples (all channels) held at once between two pieces: what the replay's
+    /// memory grows with, bounded by the piece's rows unless speed stops while the file goes on.
+    pub peak_samples_held: usize,
 }
 
 /// Opens the CSV file at `path` through `map` for `vehicle`: a header error is an error here,
@@ -104,15 +107,7 @@ impl IncrementalCsv<'_> {
         } else {
             while reader.piece(chunk_rows, &mut stepper) {}
         }
-        let (trace, span) = reader.finish(vehicle)?;
-        let mut s = stepper.summary;
-        s.input_warnings = trace.warning_count;
-        s.close();
-        Ok(Streamed {
-            summary: s,
-            trace,
-            span,
-        })
+        reader.finish(vehicle, stepper.summary)
     }
 }
 
@@ -136,6 +131,8 @@ pub(super) struct Reader<'m> {
     any_speed: bool,
     too_long: bool,
     stale_after_s: [f64; CHANNEL_COUNT],
+    /// The most samples held at once after a piece was ticked (all channels).
+    peak_held: usize,
 }
 
 impl<'m> Reader<'m> {
@@ -159,6 +156,7 @@ impl<'m> Reader<'m> {
             any_speed: false,
             too_long: false,
             stale_after_s: opts.stale_after_s,
+            peak_held: 0,
         }
     }
 
@@ -195,16 +193,18 @@ impl<'m> Reader<'m> {
                 r.end_at(last);
             }
             if !self.too_long {
-                tick(r, trace, more, out);
+                tick(r, trace, more, self.rows.last_time_s(), out);
                 r.drop_behind(trace);
+                let held = Channel::ALL.iter().map(|&ch| trace.series(ch).len()).sum();
+                self.peak_held = self.peak_held.max(held);
             }
         }
         more
     }
 
-    /// The checks and warnings once the file is read: the trace as it ends and the span of
-    /// its speed samples, or the file's error.
-    fn finish(self, vehicle: &Vehicle) -> anyhow::Result<(Trace, Option<(f64, f64)>)> {
+    /// The checks and warnings once the file is read, and `summary` closed: the replay's
+    /// result, or the file's error.
+    fn finish(self, vehicle: &Vehicle, mut summary: Summary) -> anyhow::Result<Streamed> {
         let Reader {
             rows,
             mut trace,
@@ -214,6 +214,7 @@ impl<'m> Reader<'m> {
             tally,
             resampler,
             any_speed,
+            peak_held,
             ..
         } = self;
         rows.finish(&trace, any_speed).map_err(csv_failure)?;
@@ -229,17 +230,24 @@ impl<'m> Reader<'m> {
         if let Some((a, b)) = span {
             crate::limits::check_span(&trace.origin, a, b).map_err(exit::data)?;
         }
-        Ok((trace, span))
+        summary.input_warnings = trace.warning_count;
+        summary.close();
+        Ok(Streamed {
+            summary,
+            trace,
+            span,
+            peak_samples_held: peak_held,
+        })
     }
 }
 
-/// Makes the ticks the samples read decide (all of them once the file is read, `more`
-/// false), each handed to `out`.
-fn tick(r: &mut Resampler, trace: &Trace, more: bool, out: &mut impl TickOut) {
+/// Makes the ticks the samples read decide, the rows read up to `read_to_s` (all of them
+/// once the file is read, `more` false), each handed to `out`.
+fn tick(r: &mut Resampler, trace: &Trace, more: bool, read_to_s: f64, out: &mut impl TickOut) {
     // Every tick before the horizon is decided by the samples read; once the file is read,
     // every tick is.
     let horizon_s = if more {
-        r.horizon_s(trace)
+        r.horizon_s(trace, read_to_s)
     } else {
         f64::INFINITY
     };
@@ -511,6 +519,10 @@ mod tests {
             ));
         }
         files.push((sparse, ColumnMap::canonical()));
+        // Columns that stop while the file goes on: the coolant and the fuel rate pause
+        // past their staleness limits and resume, the coolant once more within its limit;
+        // the A/C flag (discrete) stops for good.
+        files.push((stopping_columns(3000), ColumnMap::canonical()));
         files.push(("time_s,speed_kph\n".into(), ColumnMap::canonical()));
         files.push((
             "time_s,speed_kph\n0,900\n1,950\n".into(),
@@ -553,6 +565,61 @@ mod tests {
         ] {
             assert!(seen.contains(what), "no file gave `{what}`");
         }
+    }
+
+    /// A 10 Hz trip of `rows` rows whose coolant, fuel-rate and A/C columns stop after 100
+    /// rows; the coolant resumes at row 1,500 (after 140 s), pauses 5 s (within its 10 s
+    /// limit) at row 2,000 and stops again at 2,200, the fuel rate resumes at row 2,500.
+    fn stopping_columns(rows: usize) -> String {
+        let mut out = String::from("time_s,speed_kph,grade_pct,coolant_c,fuel_rate_gps,ac_on\n");
+        for i in 0..rows {
+            let on = |a: usize, b: usize| (a..b).contains(&i);
+            let coolant = if on(0, 100) || on(1500, 2000) || on(2050, 2200) {
+                format!("{:.1}", 20.0 + i as f64 * 0.02)
+            } else {
+                String::new()
+            };
+            let fuel = if on(0, 100) || i >= 2500 {
+                format!("{:.3}", 0.3 + (i % 50) as f64 * 0.01)
+            } else {
+                String::new()
+            };
+            let ac = if i < 100 { "1" } else { "" };
+            out.push_str(&format!(
+                "{:.1},{:.2},{:.2},{coolant},{fuel},{ac}\n",
+                i as f64 * 0.1,
+                30.0 + (i % 300) as f64 * 0.1,
+                ((i % 70) as f64 - 35.0) * 0.05
+            ));
+        }
+        out
+    }
+
+    /// A column that stops while the file goes on holds no samples back: 30,000 rows in
+    /// pieces of 64 keep at most a few pieces' samples (before, every sample after the stop
+    /// was held to the end), on one thread and on two.
+    #[test]
+    fn a_column_that_stops_does_not_hold_the_file() {
+        let dir = std::env::temp_dir().join(format!("fueltwin-stop-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("stops.csv");
+        std::fs::write(&path, stopping_columns(30_000)).unwrap();
+        let v = crate::config::catalogue::vehicle(None).unwrap();
+        let map = ColumnMap::canonical();
+        for two in [false, true] {
+            let Ok(Opened::Stream(csv)) = open(&path, &map, &v) else {
+                panic!("not streamed")
+            };
+            let d = csv
+                .run_in_pieces(&v, &ReplayOptions::default(), false, 64, two, |_| {})
+                .unwrap();
+            assert!(
+                d.peak_samples_held < 1_000,
+                "{} samples held at once (two threads: {two})",
+                d.peak_samples_held
+            );
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     fn first_difference(a: &str, b: &str) -> String {

@@ -435,6 +435,11 @@ impl<R: std::io::Read> WideCsv<'_, R> {
         }
     }
 
+    /// Time of the last row read (s; −∞ before the first): every row still to come is later.
+    pub fn last_time_s(&self) -> f64 {
+        self.last_t
+    }
+
     /// The checks once the file is read: some row, and (`any_speed`) some speed sample.
     pub fn finish(&self, trace: &Trace, any_speed: bool) -> Result<(), CsvError> {
         if trace.rows == 0 {

@@ -254,17 +254,27 @@ impl Resampler {
         self.t1 = t1;
     }
 
-    /// The time before which a tick depends only on samples `trace` holds (s): the earliest
-    /// of the active channels' last samples. A tick at t with t + 10⁻⁹ below it has a sample
-    /// after it in every channel (the one it interpolates towards, or the one that ends a
-    /// hold), so no sample still to be read (all later than those read) can change it.
-    pub fn horizon_s(&self, trace: &Trace) -> f64 {
+    /// The time before which a tick depends only on samples `trace` holds (s), the rows of
+    /// its file read up to `read_to_s` (s): the earliest of the active channels' last
+    /// samples. A tick at t with t + 10⁻⁹ below it has a sample after it in every channel
+    /// (the one it interpolates towards, or the one that ends a hold), so no sample still to
+    /// be read (all later than `read_to_s`) can change it. A channel other than speed whose
+    /// last sample is more than its staleness limit before `read_to_s` bounds nothing before
+    /// `read_to_s`: a tick up to there holds that sample or finds it stale, and a later one
+    /// would be too far from it to be interpolated towards (a column that stops while the
+    /// file goes on no longer holds the other channels' samples in memory). Speed's last
+    /// sample always bounds it: the ticks end at the last speed sample.
+    pub fn horizon_s(&self, trace: &Trace, read_to_s: f64) -> f64 {
         self.active[..self.n_active]
             .iter()
-            .map(|ch| {
-                trace.series[ch.index()]
-                    .last()
-                    .map_or(f64::NEG_INFINITY, |s| s.0)
+            .map(|&ch| {
+                let i = ch.index();
+                let last = trace.series[i].last().map_or(f64::NEG_INFINITY, |s| s.0);
+                if ch != Channel::Speed && read_to_s - last > self.stale_after_s[i] {
+                    read_to_s
+                } else {
+                    last
+                }
             })
             .fold(f64::INFINITY, f64::min)
     }
