@@ -2,6 +2,7 @@
 //! clock. Diagnose and calibrate drive the same functions; [`incremental`] replays a CSV file as it
 //! is read.
 
+mod halves;
 mod handoff;
 pub mod incremental;
 mod pipeline;

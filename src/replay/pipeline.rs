@@ -4,14 +4,14 @@
 //!
 //! Why: the step is about 60 % of a replay's CPU time and reading the file about 35 %; one
 //! trip on a machine with a core to spare waited for both in turn. The stepping thread gets
-//! the same ticks in the same order as [`super::incremental::Reader::piece`] hands them on
+//! the same ticks in the same order as [`super::halves::Reader::piece`] hands them on
 //! one thread, so the records, summary, warnings and errors are the same (tested in
 //! `incremental`). The queue holds at most [`QUEUED`] batches, so a slow sink (a stream file
 //! on a slow card) holds the reader back instead of letting the ticks pile up in memory; the
 //! batches go back to the reader to be refilled, so their pages are touched once.
 
+use super::halves::{Reader, Stepper, TickOut};
 use super::handoff::Handoff;
-use super::incremental::{Reader, Stepper, TickOut};
 use crate::signals::trace::{ChannelSample, Resampler};
 use crate::signals::{Channel, Trace, CHANNEL_COUNT};
 use crate::stream::StreamRecord;
