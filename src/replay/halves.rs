@@ -40,16 +40,24 @@ pub(super) trait TickOut {
 
 /// The reading half of a streamed replay: the rows, the filters and the resampler.
 pub(super) struct Reader<'m> {
+    /// The file's rows after its header.
     rows: Box<WideCsv<'m, std::fs::File>>,
+    /// The samples read and not yet behind the resampler, with the file's notes and warnings.
     trace: Trace,
     /// A fuel rate from the MAF is dropped (a lean-burn engine).
     lean: bool,
+    /// The sparse-sampling warning, kept from the intervals as they are read.
     sparse: SparseCheck,
+    /// The plausibility bounds, and the samples they dropped (said once the file is read).
     plausible: Plausible,
     tally: Tally,
+    /// The ticks, from the first speed sample on (`None` before it).
     resampler: Option<Resampler>,
+    /// Some speed sample was read (a file without one is an error at its end).
     any_speed: bool,
+    /// The samples span more than a trace may (an error at the end; no tick is made).
     too_long: bool,
+    /// Staleness limits of the channels (s), the replay's own.
     stale_after_s: [f64; CHANNEL_COUNT],
     /// The most samples held at once after a piece was ticked (all channels).
     peak_held: usize,
@@ -187,12 +195,16 @@ fn tick(r: &mut Resampler, trace: &Trace, more: bool, read_to_s: f64, out: &mut 
 /// The stepping half of a streamed replay: each tick stepped into the one record,
 /// summarised and handed to the sink, as [`super::replay_trace_with`] does.
 pub(super) struct Stepper<F> {
+    /// The trip's estimator, fresh at its start.
     est: Estimator,
     /// The inputs of the last tick handed over from another thread (only the active
     /// channels' change from tick to tick, as in the [`Resampler`]).
     inputs: Inputs,
+    /// The one record every step is written into (no estimate is built and copied).
     rec: StreamRecord,
+    /// The trip's summary, closed once the file is read.
     pub(super) summary: Summary,
+    /// Where each record goes (the trip's row, its kept records, its stream file).
     sink: F,
 }
 

@@ -13,17 +13,20 @@ use std::sync::{Condvar, Mutex, MutexGuard};
 
 /// The queue, shared by reference between the two threads (a scoped thread borrows it).
 pub(super) struct Handoff<T> {
+    /// Everything the two sides change, under one lock (held only to push, pop or flag).
     state: Mutex<State<T>>,
     /// Signalled when an item arrives or the sender closes, while the receiver sleeps.
     ready: Condvar,
     /// Signalled when the queue has drained to half or the receiver has hung up, while the
     /// sender sleeps.
     room: Condvar,
+    /// Items queued at most; the sender sleeps at this and wakes at half.
     capacity: usize,
 }
 
 /// What the two sides share.
 struct State<T> {
+    /// Items sent and not yet received, oldest first.
     queue: VecDeque<T>,
     /// Items the receiver is done with, for the sender to fill again.
     spare: Vec<T>,
@@ -31,7 +34,9 @@ struct State<T> {
     closed: bool,
     /// The receiver takes no more.
     hung_up: bool,
+    /// The sender waits for room: the receiver wakes it at half.
     sender_sleeps: bool,
+    /// The receiver waits for an item: the sender wakes it with the next one.
     receiver_sleeps: bool,
 }
 

@@ -31,8 +31,11 @@ const FIRST_ROWS: usize = 400;
 /// Ticks as the reading thread hands them over: their times and, for each, the samples of
 /// the channels read then ([`Resampler::advance_samples`]).
 struct Batch {
+    /// The channels read at these ticks, in the order of each tick's samples.
     channels: Vec<Channel>,
+    /// Each tick's time (s).
     times_s: Vec<f64>,
+    /// `channels.len()` samples a tick, tick after tick.
     samples: Vec<ChannelSample>,
 }
 
@@ -121,7 +124,9 @@ impl<F: FnMut()> Drop for OnDrop<F> {
 /// The reading thread's side of the queue: ticks gathered into a batch, sent when full or
 /// when the channels read change.
 struct Batches<'q> {
+    /// The batch being filled.
     batch: Batch,
+    /// The queue to the stepping thread.
     queue: &'q Handoff<Batch>,
     /// The stepping thread has stopped taking batches (it unwound): reading stops.
     gone: bool,
