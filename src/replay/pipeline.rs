@@ -17,7 +17,7 @@ use crate::signals::{Channel, Trace, CHANNEL_COUNT};
 use crate::stream::StreamRecord;
 
 /// Ticks in a batch: one hand-over per 51 s of a 10 Hz trip; a batch of two channels is
-/// about 20 kB, which stays in the cache.
+/// about 37 kB (72 bytes a tick), which stays in the cache.
 const BATCH: usize = 512;
 
 /// Batches queued for the stepping thread before the reader sleeps (until half are taken):

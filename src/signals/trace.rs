@@ -365,7 +365,7 @@ impl Resampler {
     /// The next tick of `trace` as its active channels' samples ([`Resampler::active`]'s
     /// order), appended to `out`: its time (s); `None` past the last. [`set_input`] of each
     /// gives [`Resampler::advance`]'s inputs (the reading thread of a replay on two threads
-    /// hands these over, a tenth of the size of the inputs and ages).
+    /// hands these over: 72 bytes a tick of two channels, against 456 for the inputs and ages).
     #[inline]
     pub fn advance_samples(&mut self, trace: &Trace, out: &mut Vec<ChannelSample>) -> Option<f64> {
         self.advance_each(trace, |_, _, value, age_s| {
