@@ -9,12 +9,14 @@
 //! file needed that much memory per trip in flight. Every record, warning, summary and error
 //! is what [`super::load_trace_with`] and [`super::replay_trace_with`] give for the same
 //! file, in the same order (tested against them): the warnings are said once the file is
-//! read, as they were; a tick is made only once every channel it reads has a sample after it
-//! ([`Resampler::horizon_s`]), so the samples still to come cannot change it.
+//! read, as they were; a tick is made only once every channel it reads has a sample after it,
+//! or (a channel other than speed) has none within its staleness limit before the last row
+//! read ([`crate::signals::trace::Resampler::horizon_s`]), so the samples still to come
+//! cannot change it.
 //!
-//! The replay is two halves ([`super::halves`]), the reading (rows, filters, resampler) and
+//! The replay is two halves (`halves.rs`), the reading (rows, filters, resampler) and
 //! the stepping (estimator, summary, sink), so that the reading can run on a thread of its
-//! own ([`super::pipeline`]) where a core is free, handing over the same ticks.
+//! own (`pipeline.rs`) where a core is free, handing over the same ticks.
 
 use std::path::Path;
 
@@ -60,7 +62,7 @@ impl IncrementalCsv<'_> {
     /// Reads and replays the file with a fresh estimator, `sink` seeing every record, as
     /// [`super::replay_trace_with`] over [`super::load_trace_with`]'s trace would; the file's
     /// errors (no rows, no speed, a span too long) come once it is read. With `two_threads`
-    /// the reading runs on a thread of its own beside the stepping ([`super::pipeline`]): the
+    /// the reading runs on a thread of its own beside the stepping (`pipeline.rs`): the
     /// same records, summary, warnings and errors, sooner where a core is free.
     pub fn run(
         self,

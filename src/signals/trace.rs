@@ -363,7 +363,7 @@ impl Resampler {
     }
 
     /// The next tick of `trace` as its active channels' samples ([`Resampler::active`]'s
-    /// order), appended to `out`: its time (s); `None` past the last. [`set_input`] of each
+    /// order), appended to `out`: its time (s); `None` past the last. `set_input` of each
     /// gives [`Resampler::advance`]'s inputs (the reading thread of a replay on two threads
     /// hands these over: 72 bytes a tick of two channels, against 456 for the inputs and ages).
     #[inline]
